@@ -1,0 +1,216 @@
+"""LuGre friction models (MODEL.md 3.1-3.2; seed eqs 5-9), braking-positive.
+
+Stribeck curve ``h(vr) = mu_c + (mu_s - mu_c)*exp(-|vr/vs|^alpha)``.
+
+The ``*_terms`` functions are what the compiled core inlines for the built-in models: they
+return the friction coefficient together with the partial derivatives that the core's
+Rosenbrock step uses as its Jacobian (``want_slope=False`` skips them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+
+from .base import (
+    FORCE_SIG,
+    KERNEL_LUGRE_DYNAMIC,
+    KERNEL_PSEUDO_STATIC,
+    STEADY_SIG,
+    FrictionModel,
+    FrictionParams,
+    StaticFrictionModel,
+)
+
+# Parameter-vector layout shared by both LuGre models (the dataclass field order).
+_VS, _SIGMA0, _SIGMA1, _SIGMA2, _MU_C, _MU_S, _ALPHA, _EXTRA = range(8)
+
+
+@dataclass(frozen=True)
+class LuGreParams(FrictionParams):
+    """Parameters shared by the LuGre models (seed section 2)."""
+
+    vs: float = 10.0  # [m/s] Stribeck velocity
+    sigma0: float = 100.0  # [1/m] bristle stiffness
+    sigma1: float = 0.7  # [s/m] bristle damping
+    sigma2: float = 0.011  # [s/m] viscous relative damping
+    mu_c: float = 0.35  # [-] Coulomb friction level
+    mu_s: float = 0.5  # [-] static friction level
+    alpha: float = 0.5  # [-] Stribeck exponent
+
+    def _check(self) -> None:
+        for name in ("vs", "sigma0", "mu_c", "mu_s", "alpha"):
+            self._require(name, getattr(self, name) > 0, "> 0")
+        for name in ("sigma1", "sigma2"):
+            self._require(name, getattr(self, name) >= 0, ">= 0")
+
+
+@dataclass(frozen=True)
+class LuGreDynamicParams(LuGreParams):
+    kappa: float = 0.0  # [1/m] lumped-tyre term -kappa*r*|omega|*z in dz/dt (0: the seed's)
+
+    def _check(self) -> None:
+        super()._check()
+        self._require("kappa", self.kappa >= 0, ">= 0")
+
+
+@dataclass(frozen=True)
+class LuGrePseudoStaticParams(LuGreParams):
+    L: float = 0.125  # [m] contact-patch length
+
+    def _check(self) -> None:
+        super()._check()
+        self._require("L", self.L > 0, "> 0")
+
+
+@nb.njit(cache=True, inline="always")
+def stribeck(vr_abs, p):
+    """``(h, q)``: the Stribeck level ``h(|vr|)`` [-] and ``q = |vr|*dh/d|vr|`` [-], which
+    stays finite at ``vr = 0`` (where ``dh/d|vr|`` is infinite for ``alpha < 1``)."""
+    ratio = vr_abs / p[_VS]
+    alpha = p[_ALPHA]
+    if alpha == 0.5:
+        power = math.sqrt(ratio)
+    elif alpha == 1.0:
+        power = ratio
+    else:
+        power = ratio**alpha
+    decay = (p[_MU_S] - p[_MU_C]) * math.exp(-power)
+    return p[_MU_C] + decay, -alpha * power * decay
+
+
+@nb.njit(cache=True, inline="always")
+def lugre_dynamic_terms(vr, v, z, theta, p, want_slope):
+    """Dynamic LuGre (MODEL.md 3.1) at relative velocity ``vr`` [m/s], speed ``v`` [m/s],
+    bristle state ``z`` [m]: ``(mu, dz/dt, dmu/dvr, dmu/dz, d(dz/dt)/dvr, d(dz/dt)/dz)``.
+
+    ``dz/dt = vr - a*z`` with ``a = theta*sigma0*|vr|/h + kappa*|v - vr|`` [1/s]
+    (``r*|omega| = |v - vr|``) and ``mu = sigma0*z + sigma1*dz/dt + sigma2*vr``.
+    """
+    vr_abs = abs(vr)
+    h, q = stribeck(vr_abs, p)
+    a = theta * p[_SIGMA0] * vr_abs / h + p[_EXTRA] * abs(v - vr)
+    zdot = vr - a * z
+    mu = p[_SIGMA0] * z + p[_SIGMA1] * zdot + p[_SIGMA2] * vr
+    if not want_slope:
+        return mu, zdot, 0.0, 0.0, 0.0, 0.0
+    sgn = 1.0 if vr > 0.0 else (-1.0 if vr < 0.0 else 0.0)
+    sgn_w = 1.0 if v > vr else (-1.0 if v < vr else 0.0)
+    da_dvr = theta * p[_SIGMA0] * sgn * (h - q) / (h * h) - p[_EXTRA] * sgn_w
+    dzdot_dvr = 1.0 - z * da_dvr
+    return (
+        mu, zdot, p[_SIGMA1] * dzdot_dvr + p[_SIGMA2], p[_SIGMA0] - p[_SIGMA1] * a,
+        dzdot_dvr, -a,
+    )
+
+
+@nb.cfunc(STEADY_SIG, cache=True)
+def _dynamic_steady(slip, v, theta, p):
+    # z_ss = vr/a, mu_ss = sigma0*z_ss + sigma2*vr; mu_ss(0) = 0 (odd extension).
+    s = min(max(slip, -1.0), 1.0)
+    vr = s * v
+    if vr == 0.0:
+        return 0.0
+    a = theta * p[_SIGMA0] * abs(vr) / stribeck(abs(vr), p)[0] + p[_EXTRA] * abs(v - vr)
+    return p[_SIGMA0] * vr / a + p[_SIGMA2] * vr
+
+
+@nb.cfunc(FORCE_SIG, cache=True)
+def _dynamic_force(vr, v, z, theta, p, out):
+    mu, zdot, _, _, _, _ = lugre_dynamic_terms(vr, v, z, theta, p, False)
+    out[0] = zdot
+    return mu
+
+
+class LuGreDynamic(FrictionModel):
+    """Dynamic LuGre point-contact model (seed eqs 5-7, MODEL.md 3.1)::
+
+        dz/dt = vr - theta*sigma0*|vr|/h(vr)*z - kappa*r*|omega|*z
+        mu    = sigma0*z + sigma1*dz/dt + sigma2*vr
+
+    ``z`` [m] is the mean bristle deflection; the core integrates it. Steady state at
+    constant ``vr``: ``mu_ss = sigma0*vr/a + sigma2*vr``.
+
+    With ``kappa = 0`` (the seed's model, the default) the steady state has **no peak in
+    slip**: ``mu_ss = h(vr)/theta + sigma2*vr`` is a Stribeck curve in ``vr`` alone, so the
+    locked wheel gives the most friction and :meth:`peak` returns the maximum over slip in
+    [0, 1], at slip 1. The curve jumps at slip 0 (to ``mu_s/theta``, Coulomb-like).
+    ``kappa > 0`` (lumped LuGre tyre) gives a peak in slip.
+    """
+
+    name = "lugre_dynamic"
+    params_type = LuGreDynamicParams
+    has_state = True
+    kernel_id = KERNEL_LUGRE_DYNAMIC
+
+    @classmethod
+    def _compile(cls):
+        return _dynamic_steady, _dynamic_force
+
+
+_S_ONE = 1.0 - 1e-6  # slip at which the slope is taken for the locked wheel
+
+
+@nb.njit(cache=True, inline="always")
+def pseudo_static_terms(slip, v, theta, p, want_slope):
+    """Pseudo-static LuGre (MODEL.md 3.2) for ``0 <= slip <= 1``: ``(mu, dmu/dslip)``.
+
+    ``mu = h/theta*[1 + gamma*phi(x)] + sigma2*vr`` with ``phi(x) = (exp(-x) - 1)/x``
+    (``expm1``; ``phi(0) = -1``, ``phi(inf) = 0`` taken exactly). The slope at slip 1 is
+    the one at ``1 - 1e-6``; at slip 0 it is the exact limit ``(sigma1 + sigma2)*v +
+    sigma0*L/4``.
+    """
+    locked = slip >= 1.0
+    mu_lock = 0.0
+    if locked:  # x -> inf, phi -> 0
+        mu_lock = stribeck(v, p)[0] / theta + p[_SIGMA2] * v
+        if not want_slope:
+            return mu_lock, 0.0
+        slip = _S_ONE
+    vr = slip * v
+    h, q = stribeck(vr, p)
+    sig0_l = p[_SIGMA0] * theta * p[_EXTRA]
+    gamma = 1.0 - p[_SIGMA1] * theta * vr / h
+    x = sig0_l * (slip / (1.0 - slip)) / (2.0 * h)
+    phi = -1.0 if x == 0.0 else math.expm1(-x) / x
+    mu = h / theta * (1.0 + gamma * phi) + p[_SIGMA2] * vr
+    if not want_slope:
+        return mu, 0.0
+    if slip <= 0.0:
+        return mu, (p[_SIGMA1] + p[_SIGMA2]) * v + p[_SIGMA0] * p[_EXTRA] / 4.0
+    # d/ds with dh/ds = q/s, dgamma/ds, dx/ds, dphi/dx = (-exp(-x) - phi)/x.
+    dgamma = -p[_SIGMA1] * theta * v * (h - q) / (h * h)
+    dx = sig0_l / (2.0 * h) * (1.0 / (1.0 - slip) ** 2 - q / ((1.0 - slip) * h))
+    dphi = 0.5 - x / 3.0 if x < 1e-4 else (-math.exp(-x) - phi) / x
+    slope = (
+        (q / slip) / theta * (1.0 + gamma * phi)
+        + h / theta * (dgamma * phi + gamma * dphi * dx)
+        + p[_SIGMA2] * v
+    )
+    if locked:
+        return mu_lock, slope
+    return mu, slope
+
+
+def _pseudo_static_curve(slip, v, theta, p):
+    return pseudo_static_terms(slip, v, theta, p, False)[0]
+
+
+class LuGrePseudoStatic(StaticFrictionModel):
+    """Pseudo-static LuGre model (seed eqs 8-9 cleaned, MODEL.md 3.2)::
+
+        eta   = -s/(1-s),  gamma = 1 - sigma1*theta*|vr|/h(vr)
+        x     = sigma0*theta*L*|eta| / (2*h(vr))
+        mu    = h(vr)/theta * [1 + gamma*(exp(-x) - 1)/x] + sigma2*vr
+
+    The seed's ``Fn`` in the viscous term is dropped (dimension error). ``(exp(-x)-1)/x``
+    is evaluated with ``expm1``; its limits -1 (slip 0) and 0 (slip 1) are taken exactly.
+    The peak slip moves with speed (0.26 at 10 m/s, 0.21 at 20 m/s, 0.18 at 40 m/s, dry).
+    """
+
+    name = "lugre_pseudo_static"
+    params_type = LuGrePseudoStaticParams
+    kernel_id = KERNEL_PSEUDO_STATIC
+    curve = _pseudo_static_curve

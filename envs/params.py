@@ -1,0 +1,66 @@
+"""Quarter-vehicle parameters (MODEL.md section 2, seed Table 1).
+
+:class:`VehicleParams` is immutable and validated; the compiled core receives it as a
+plain float array through :meth:`VehicleParams.as_array` (order: ``VEHICLE_FIELDS``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass, fields
+
+import numpy as np
+
+VEHICLE_FIELDS = ("r", "J", "m", "sigma_v", "sigma_w", "kb", "g")
+
+
+def check_positive(owner: str, name: str, value: float) -> None:
+    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is a finite number > 0."""
+    if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
+        raise TypeError(f"{owner}.{name} must be a real number, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{owner}.{name} must be finite and > 0, got {value!r}")
+
+
+def check_nonnegative(owner: str, name: str, value: float) -> None:
+    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is a finite number >= 0."""
+    if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
+        raise TypeError(f"{owner}.{name} must be a real number, got {value!r}")
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"{owner}.{name} must be finite and >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Quarter-car braking plant, braking-positive convention (MODEL.md 1-2)::
+
+        dv/dt     = -sigma_v*g*v - (4/m)*mu*Fn
+        domega/dt = (r*mu*Fn - sigma_w*omega - kb*Pb) / J,     Fn = m*g/4
+
+    ``Pb`` is the brake pressure in psi: ``kb*Pb`` is the brake torque in N m.
+    """
+
+    r: float = 0.323  # [m] rolling radius
+    J: float = 2.603  # [kg m^2] wheel inertia
+    m: float = 1701.0  # [kg] vehicle mass (four wheels)
+    sigma_v: float = 0.005  # [s/m] aerodynamic coefficient, F_av = sigma_v*g*m*v
+    sigma_w: float = 1.0  # [N m s] viscous wheel friction
+    kb: float = 0.9  # [N m/psi] brake gain
+    g: float = 9.81  # [m/s^2] gravity
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            check_positive("VehicleParams", f.name, getattr(self, f.name))
+
+    @property
+    def Fn(self) -> float:
+        """Normal load on one wheel [N]: ``m*g/4`` (flat road, equal shares)."""
+        return self.m * self.g / 4.0
+
+    def lock_pressure(self, mu: float) -> float:
+        """Brake pressure [psi] whose torque equals the road torque ``r*mu*Fn``."""
+        return self.r * mu * self.Fn / self.kb
+
+    def as_array(self) -> np.ndarray:
+        """The parameters as a float64 array in ``VEHICLE_FIELDS`` order (for kernels)."""
+        return np.array(astuple(self), dtype=np.float64)

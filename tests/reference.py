@@ -1,0 +1,94 @@
+"""Independent fine-step reference: explicit Euler at 1 microsecond (MODEL.md section 6).
+
+Written from MODEL.md alone and shares no code with the package's core: its own friction
+formulas, its own plant in (v, omega, z), its own lock clamp. Pressure is piecewise
+constant over control periods, as in the core.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+R, J, M, SIGMA_V, SIGMA_W, KB, G = 0.323, 2.603, 1701.0, 0.005, 1.0, 0.9, 9.81
+FN = M * G / 4.0
+VS, SIGMA0, SIGMA1, SIGMA2, MU_C, MU_S, ALPHA, L = 10.0, 100.0, 0.7, 0.011, 0.35, 0.5, 0.5, 0.125
+P1, P2, P3, P4, P5 = 23.444, 3.3, 2.69, 1.015, 0.01
+MODEL_IDS = {"lugre_dynamic": 0, "lugre_pseudo_static": 1, "parameter_based": 2}
+
+
+@nb.njit(cache=True)
+def ref_h(vr):
+    return MU_C + (MU_S - MU_C) * math.exp(-((abs(vr) / VS) ** ALPHA))
+
+
+@nb.njit(cache=True)
+def ref_static_mu(model, s, v, theta):
+    """Static models with the odd extension, |s| saturated at 1."""
+    sign = 1.0
+    if s < 0.0:
+        sign, s = -1.0, -s
+    s = min(s, 1.0)
+    if s == 0.0:
+        return 0.0
+    if model == 1:
+        vr = s * v
+        h = ref_h(vr)
+        if s == 1.0:
+            return sign * (h / theta + SIGMA2 * vr)
+        gamma = 1.0 - SIGMA1 * theta * vr / h
+        x = SIGMA0 * theta * L * (s / (1.0 - s)) / (2.0 * h)
+        return sign * (h / theta * (1.0 + gamma * (math.exp(-x) - 1.0) / x) + SIGMA2 * vr)
+    return sign * P1 * math.exp(-P2 * s) * s ** (P3 * s + P4) * math.exp(-P5 * v) / theta
+
+
+@nb.njit(cache=True)
+def ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa):
+    """Brake from free rolling at ``v0``; ``pressure[k]`` [psi] and ``theta_of_period[k]``
+    hold over period k. Returns per-period-end (v, omega, distance) rows and the stop
+    (distance, time); rows after the stop repeat the stopped state."""
+    n_per = pressure.size
+    steps = int(round(ctrl_dt / dt))
+    v, w, z, x, t = v0, v0 / R, 0.0, 0.0, 0.0
+    out = np.zeros((n_per, 3))
+    stopped = False
+    for k in range(n_per):
+        pb = pressure[k]
+        theta = theta_of_period[k]
+        for _ in range(steps):
+            if stopped:
+                break
+            vr = v - R * w
+            if model == 0:
+                a = theta * SIGMA0 * abs(vr) / ref_h(vr) + kappa * R * abs(w)
+                zdot = vr - a * z
+                mu = SIGMA0 * z + SIGMA1 * zdot + SIGMA2 * vr
+            else:
+                zdot = 0.0
+                mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta)
+            dv = -SIGMA_V * G * v - 4.0 / M * mu * FN
+            torque = R * mu * FN - SIGMA_W * w
+            if w <= 0.0 and KB * pb >= torque:
+                dw = 0.0
+            else:
+                dw = (torque - KB * pb) / J
+            v1 = v + dt * dv
+            if v1 <= v_stop:
+                frac = (v - v_stop) / (v - v1)
+                x += frac * dt * v
+                t += frac * dt
+                w = max(w + frac * dt * dw, 0.0)
+                v = v_stop
+                stopped = True
+                break
+            x += dt * v
+            t += dt
+            v = v1
+            w = max(w + dt * dw, 0.0)
+            z += dt * zdot
+        out[k, 0] = v
+        out[k, 1] = w
+        out[k, 2] = x
+    return out, x, t
