@@ -33,6 +33,18 @@ import math
 import numba as nb
 import numpy as np
 
+from observer.kernel import (
+    E_Y,
+    MU_HAT,
+    NU,
+    NU_EQ,
+    OMEGA_HAT,
+    OMEGA_MEAS,
+    V_HAT,
+    observer_constants,
+    observer_substep,
+)
+
 from .friction.base import (
     KERNEL_LUGRE_DYNAMIC,
     KERNEL_PARAMETER_BASED,
@@ -102,8 +114,14 @@ def _constants(veh):
     g = veh[_G]
     r = veh[_R]
     return (
-        r, 1.0 / r, 1.0 / veh[_J], r * 0.25 * veh[_M] * g, g, veh[_SIGMA_V] * g,
-        veh[_SIGMA_W], veh[_KB],
+        r,
+        1.0 / r,
+        1.0 / veh[_J],
+        r * 0.25 * veh[_M] * g,
+        g,
+        veh[_SIGMA_V] * g,
+        veh[_SIGMA_W],
+        veh[_KB],
     )
 
 
@@ -129,8 +147,16 @@ def _plant_terms(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, want):
     jw_vr = 0.0 if locked else (r_fn * mu_vr + sigma_w * inv_r) * inv_j
     jw_z = 0.0 if locked else r_fn * mu_z * inv_j
     return (
-        fv, fv - r * fw, zdot, mu, jv_vr, jv_vr - r * jw_vr, zdot_vr, jv_z,
-        jv_z - r * jw_z, zdot_z,
+        fv,
+        fv - r * fw,
+        zdot,
+        mu,
+        jv_vr,
+        jv_vr - r * jw_vr,
+        zdot_vr,
+        jv_z,
+        jv_z - r * jw_z,
+        zdot_z,
     )
 
 
@@ -144,7 +170,7 @@ def _solve_w(w, bv, br, bz):
     return bv + c1 * kr + c2 * kz, kr, kz
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def plant_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
     """One ROS2 sub-step of ``h`` [s] from ``(v, vr, z)``; returns the new
     ``(v, vr, z, mu)`` (``mu`` at the second stage point), without the lock clamp."""
@@ -156,16 +182,29 @@ def plant_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
     w = (a11, a12, a21, a22, gh * jv_vr, gh * jv_z, 1.0 / ((1.0 - a22) * (1.0 - a11) - a12 * a21))
     k1v, k1r, k1z = _solve_w(w, fv, fr, fz)
     fvs, frs, fzs, mu = _plant_terms(
-        kid, force, fp, work, has_state, c, v + h * k1v, vr + h * k1r, z + h * k1z, pb,
-        theta, False,
+        kid,
+        force,
+        fp,
+        work,
+        has_state,
+        c,
+        v + h * k1v,
+        vr + h * k1r,
+        z + h * k1z,
+        pb,
+        theta,
+        False,
     )[:4]
     k2v, k2r, k2z = _solve_w(w, fvs - 2.0 * k1v, frs - 2.0 * k1r, fzs - 2.0 * k1z)
-    return v + h * (1.5 * k1v + 0.5 * k2v), vr + h * (1.5 * k1r + 0.5 * k2r), z + h * (
-        1.5 * k1z + 0.5 * k2z
-    ), mu
+    return (
+        v + h * (1.5 * k1v + 0.5 * k2v),
+        vr + h * (1.5 * k1r + 0.5 * k2r),
+        z + h * (1.5 * k1z + 0.5 * k2z),
+        mu,
+    )
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
     """:func:`plant_substep` with the lock event located: when the wheel reaches
     ``omega = 0`` inside the step, the step is split at the (linearly interpolated)
@@ -178,33 +217,52 @@ def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
     if omega_r0 <= 0.0:
         return v1, v1, z1, mu  # already locked: clamp
     frac = omega_r0 / (omega_r0 - (v1 - vr1))
-    va, vra, za, _ = plant_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, frac * h)
+    va, _, za, _ = plant_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, frac * h)
     v1, vr1, z1, mu = plant_substep(
         kid, force, fp, work, has_state, c, va, va, za, pb, theta, (1.0 - frac) * h
     )
     return v1, min(vr1, v1), z1, mu
 
 
-@nb.njit(cache=True, error_model="numpy")
-def advance(
-    kid, force, fp, has_state, veh, plant, pressure_cmd, theta, lag, n_sub, h, v_stop, v_fine
-):
-    """Advance every car of ``plant`` (in place) by ``n_sub`` sub-steps of ``h`` [s] with
-    the commanded pressure ``pressure_cmd[i]`` [psi] held and road ``theta[i]``.
+# Entries of the settings vector of :func:`advance`.
+S_LAG, S_N_SUB, S_H, S_V_STOP, S_V_FINE, S_OMEGA_NOISE, S_OBSERVER = range(7)
+N_SETTINGS = 7
+_MAX_FINE = 64  # cap on the low-speed subdivision of a sub-step
 
-    ``kid``, ``force``, ``fp``, ``has_state``: the friction model (its ``kernel_id``,
-    compiled ``force`` function, parameter vector and whether it has state ``z``).
-    ``veh``: the vehicle vector. ``lag``: actuator factor ``1 - exp(-h/tau)``.
-    Cars at or below ``v_stop`` [m/s] are left untouched.
+
+@nb.njit(cache=True, error_model="numpy")
+def advance(kid, force, fp, has_state, veh, op, plant, obs, pressure_cmd, theta, noise, settings):
+    """Advance every car (in place) over one control period with the commanded pressure
+    ``pressure_cmd[i]`` [psi] held and road ``theta[i]``; the observer runs at every
+    physics sub-step on the measured wheel speed.
+
+    ``kid, force, fp, has_state``: the friction model (its ``kernel_id``, compiled
+    ``force``, parameter vector, whether it has state ``z``). ``veh``: vehicle vector.
+    ``op``: observer vector (``observer.kernel``). ``plant[N, N_PLANT]`` and
+    ``obs[N, N_OBS]``: states. ``noise[N, n_sub]``: standard normal draws, read only when
+    the wheel-speed noise fraction is > 0. ``settings``: ``(lag, n_sub, h, v_stop,
+    v_fine, omega_noise)``.
+
+    Each sub-step of ``h`` is split into ``ceil(v_fine/v)`` equal parts below ``v_fine``:
+    the slip time constant falls in proportion to ``v``. Cars at or below ``v_stop`` are
+    left untouched.
     """
     work = np.zeros(1)
     c = _constants(veh)
-    r = c[0]
+    r, inv_r, inv_j, r_fn, g, drag, sigma_w, kb = c
+    lag = settings[S_LAG]
+    n_sub = int(settings[S_N_SUB])
+    h = settings[S_H]
+    v_stop = settings[S_V_STOP]
+    v_fine = settings[S_V_FINE]
+    omega_noise = settings[S_OMEGA_NOISE]
+    observer_on = settings[S_OBSERVER] != 0.0
+    oc = observer_constants(op, r, inv_j, drag, sigma_w, kb, veh[_M], r_fn * inv_r, h)
     n = plant.shape[0]
     vr_all = np.empty(n)
     for i in range(n):
         vr_all[i] = plant[i, V] - r * plant[i, OMEGA]
-    for _ in range(n_sub):
+    for k in range(n_sub):
         for i in range(n):
             v = plant[i, V]
             if v <= v_stop:
@@ -212,9 +270,9 @@ def advance(
             vr = vr_all[i]
             z = plant[i, Z]
             pb = plant[i, PB] + lag * (pressure_cmd[i] - plant[i, PB])
-            n_fine = 1 if v >= v_fine else min(int(math.ceil(v_fine / v)), 64)
+            n_fine = 1 if v >= v_fine else min(int(math.ceil(v_fine / v)), _MAX_FINE)
             hf = h / n_fine
-            v1, vr1, z1 = v, vr, z
+            v1, vr1, z1, mu = v, vr, z, 0.0
             for _ in range(n_fine):
                 v1, vr1, z1, mu = wheel_substep(
                     kid, force, fp, work, has_state, c, v1, vr1, z1, pb, theta[i], hf
@@ -226,6 +284,26 @@ def advance(
                 vr1 = vr + frac * (vr1 - vr)
                 z1 = z + frac * (z1 - z)
                 mu = plant[i, MU] + frac * (mu - plant[i, MU])
+            elif observer_on:  # the observer sees the wheel speed at the sub-step's end
+                omega_meas = (v1 - vr1) * inv_r
+                if omega_noise > 0.0:
+                    omega_meas += omega_noise * abs(omega_meas) * noise[i, k]
+                omega_hat, v_hat, nu, nu_eq, mu_hat, e_y = observer_substep(
+                    oc,
+                    obs[i, OMEGA_HAT],
+                    obs[i, V_HAT],
+                    obs[i, NU_EQ],
+                    obs[i, MU_HAT],
+                    omega_meas,
+                    pb,
+                )
+                obs[i, OMEGA_HAT] = omega_hat
+                obs[i, V_HAT] = v_hat
+                obs[i, NU] = nu
+                obs[i, NU_EQ] = nu_eq
+                obs[i, MU_HAT] = mu_hat
+                obs[i, E_Y] = e_y
+                obs[i, OMEGA_MEAS] = omega_meas
             plant[i, X] += frac * h * 0.5 * (v + v1)
             plant[i, T] += frac * h
             plant[i, V] = v1
@@ -234,4 +312,4 @@ def advance(
             plant[i, MU] = mu
             vr_all[i] = vr1
     for i in range(n):
-        plant[i, OMEGA] = (plant[i, V] - vr_all[i]) * c[1]
+        plant[i, OMEGA] = (plant[i, V] - vr_all[i]) * inv_r

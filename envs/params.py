@@ -14,19 +14,25 @@ import numpy as np
 VEHICLE_FIELDS = ("r", "J", "m", "sigma_v", "sigma_w", "kb", "g")
 
 
-def check_positive(owner: str, name: str, value: float) -> None:
-    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is a finite number > 0."""
-    if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
+def check_real(owner: str, name: str, value) -> None:
+    """Raise naming ``owner.name`` unless ``value`` is a finite real number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise TypeError(f"{owner}.{name} must be a real number, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
+    if not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+
+
+def check_positive(owner: str, name: str, value) -> None:
+    """Raise naming ``owner.name`` unless ``value`` is a finite number > 0."""
+    check_real(owner, name, value)
+    if value <= 0:
         raise ValueError(f"{owner}.{name} must be finite and > 0, got {value!r}")
 
 
-def check_nonnegative(owner: str, name: str, value: float) -> None:
-    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is a finite number >= 0."""
-    if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
-        raise TypeError(f"{owner}.{name} must be a real number, got {value!r}")
-    if not math.isfinite(value) or value < 0:
+def check_nonnegative(owner: str, name: str, value) -> None:
+    """Raise naming ``owner.name`` unless ``value`` is a finite number >= 0."""
+    check_real(owner, name, value)
+    if value < 0:
         raise ValueError(f"{owner}.{name} must be finite and >= 0, got {value!r}")
 
 
@@ -50,7 +56,10 @@ class VehicleParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            check_positive("VehicleParams", f.name, getattr(self, f.name))
+            if f.name in ("sigma_v", "sigma_w"):  # no drag / frictionless bearing allowed
+                check_nonnegative("VehicleParams", f.name, getattr(self, f.name))
+            else:
+                check_positive("VehicleParams", f.name, getattr(self, f.name))
 
     @property
     def Fn(self) -> float:

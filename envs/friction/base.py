@@ -26,9 +26,15 @@ import numba as nb
 import numpy as np
 from numba import types
 
+from ..params import check_real
+
 STEADY_SIG = types.float64(types.float64, types.float64, types.float64, types.float64[::1])
 FORCE_SIG = types.float64(
-    types.float64, types.float64, types.float64, types.float64, types.float64[::1],
+    types.float64,
+    types.float64,
+    types.float64,
+    types.float64,
+    types.float64[::1],
     types.float64[::1],
 )
 # How the core evaluates a model: built-ins are inlined by id, user models are called
@@ -45,11 +51,7 @@ class FrictionParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise TypeError(f"{type(self).__name__}.{f.name} must be a real number, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"{type(self).__name__}.{f.name} must be finite, got {value!r}")
+            check_real(type(self).__name__, f.name, getattr(self, f.name))
         self._check()
 
     def _check(self) -> None:
@@ -221,21 +223,32 @@ class StaticFrictionModel(FrictionModel):
 
     @classmethod
     def _compile(cls):
-        curve = nb.njit(inline="always")(cls.curve)
+        return static_cfuncs(cls.curve)
 
-        @nb.njit(inline="always")
-        def odd(slip, v, theta, p):
-            if slip >= 0.0:
-                return curve(min(slip, 1.0), v, theta, p)
-            return -curve(min(-slip, 1.0), v, theta, p)
 
-        @nb.cfunc(STEADY_SIG)
-        def steady(slip, v, theta, p):
-            return odd(slip, v, theta, p)
+@nb.njit(cache=True, inline="always")
+def odd_slip(slip):
+    """``(sign, |slip| saturated at 1)``: the odd extension of a curve on [0, 1]."""
+    if slip >= 0.0:
+        return 1.0, min(slip, 1.0)
+    return -1.0, min(-slip, 1.0)
 
-        @nb.cfunc(FORCE_SIG)
-        def force(vr, v, z, theta, p, out):
-            out[0] = 0.0
-            return odd(vr / max(v, V_EPS), v, theta, p)
 
-        return steady, force
+def static_cfuncs(curve_py):
+    """``(steady, force)`` compiled from a curve ``curve(slip, v, theta, p)`` valid on
+    ``0 <= slip <= 1``: odd extension, ``|slip|`` saturated at 1, ``dz/dt = 0``. Used for
+    user models (compiled at first use, not cached on disk)."""
+    curve = nb.njit(inline="always")(curve_py)
+
+    @nb.cfunc(STEADY_SIG)
+    def steady(slip, v, theta, p):
+        sign, s = odd_slip(slip)
+        return sign * curve(s, v, theta, p)
+
+    @nb.cfunc(FORCE_SIG)
+    def force(vr, v, z, theta, p, out):
+        out[0] = 0.0
+        sign, s = odd_slip(vr / max(v, V_EPS))
+        return sign * curve(s, v, theta, p)
+
+    return steady, force

@@ -19,9 +19,11 @@ from .base import (
     KERNEL_LUGRE_DYNAMIC,
     KERNEL_PSEUDO_STATIC,
     STEADY_SIG,
+    V_EPS,
     FrictionModel,
     FrictionParams,
     StaticFrictionModel,
+    odd_slip,
 )
 
 # Parameter-vector layout shared by both LuGre models (the dataclass field order).
@@ -101,8 +103,12 @@ def lugre_dynamic_terms(vr, v, z, theta, p, want_slope):
     da_dvr = theta * p[_SIGMA0] * sgn * (h - q) / (h * h) - p[_EXTRA] * sgn_w
     dzdot_dvr = 1.0 - z * da_dvr
     return (
-        mu, zdot, p[_SIGMA1] * dzdot_dvr + p[_SIGMA2], p[_SIGMA0] - p[_SIGMA1] * a,
-        dzdot_dvr, -a,
+        mu,
+        zdot,
+        p[_SIGMA1] * dzdot_dvr + p[_SIGMA2],
+        p[_SIGMA0] - p[_SIGMA1] * a,
+        dzdot_dvr,
+        -a,
     )
 
 
@@ -137,7 +143,9 @@ class LuGreDynamic(FrictionModel):
     slip**: ``mu_ss = h(vr)/theta + sigma2*vr`` is a Stribeck curve in ``vr`` alone, so the
     locked wheel gives the most friction and :meth:`peak` returns the maximum over slip in
     [0, 1], at slip 1. The curve jumps at slip 0 (to ``mu_s/theta``, Coulomb-like).
-    ``kappa > 0`` (lumped LuGre tyre) gives a peak in slip.
+    ``kappa > 0`` (the lumped LuGre tyre's term) lowers the curve at small slip; with the
+    seed's ``sigma2`` the viscous term still keeps the maximum at lock (20 m/s), with
+    ``sigma2 = 0`` and ``kappa = 2`` the peak is at slip 0.158 (mu 0.416, dry, 20 m/s).
     """
 
     name = "lugre_dynamic"
@@ -198,6 +206,19 @@ def _pseudo_static_curve(slip, v, theta, p):
     return pseudo_static_terms(slip, v, theta, p, False)[0]
 
 
+@nb.cfunc(STEADY_SIG, cache=True)
+def _pseudo_static_steady(slip, v, theta, p):
+    sign, s = odd_slip(slip)
+    return sign * pseudo_static_terms(s, v, theta, p, False)[0]
+
+
+@nb.cfunc(FORCE_SIG, cache=True)
+def _pseudo_static_force(vr, v, z, theta, p, out):
+    out[0] = 0.0
+    sign, s = odd_slip(vr / max(v, V_EPS))
+    return sign * pseudo_static_terms(s, v, theta, p, False)[0]
+
+
 class LuGrePseudoStatic(StaticFrictionModel):
     """Pseudo-static LuGre model (seed eqs 8-9 cleaned, MODEL.md 3.2)::
 
@@ -214,3 +235,7 @@ class LuGrePseudoStatic(StaticFrictionModel):
     params_type = LuGrePseudoStaticParams
     kernel_id = KERNEL_PSEUDO_STATIC
     curve = _pseudo_static_curve
+
+    @classmethod
+    def _compile(cls):
+        return _pseudo_static_steady, _pseudo_static_force

@@ -7,7 +7,15 @@ from dataclasses import dataclass
 
 import numba as nb
 
-from .base import KERNEL_PARAMETER_BASED, FrictionParams, StaticFrictionModel
+from .base import (
+    FORCE_SIG,
+    KERNEL_PARAMETER_BASED,
+    STEADY_SIG,
+    V_EPS,
+    FrictionParams,
+    StaticFrictionModel,
+    odd_slip,
+)
 
 
 @dataclass(frozen=True)
@@ -51,6 +59,19 @@ def _parameter_based_curve(slip, v, theta, p):
     return parameter_based_terms(slip, v, theta, p, False)[0]
 
 
+@nb.cfunc(STEADY_SIG, cache=True)
+def _parameter_based_steady(slip, v, theta, p):
+    sign, s = odd_slip(slip)
+    return sign * parameter_based_terms(s, v, theta, p, False)[0]
+
+
+@nb.cfunc(FORCE_SIG, cache=True)
+def _parameter_based_force(vr, v, z, theta, p, out):
+    out[0] = 0.0
+    sign, s = odd_slip(vr / max(v, V_EPS))
+    return sign * parameter_based_terms(s, v, theta, p, False)[0]
+
+
 class ParameterBased(StaticFrictionModel):
     """``mu = (1/theta)*p1*exp(-p2*s)*s^(p3*s + p4)*exp(-p5*v)`` (seed eq 10).
 
@@ -61,3 +82,7 @@ class ParameterBased(StaticFrictionModel):
     params_type = ParameterBasedParams
     kernel_id = KERNEL_PARAMETER_BASED
     curve = _parameter_based_curve
+
+    @classmethod
+    def _compile(cls):
+        return _parameter_based_steady, _parameter_based_force

@@ -19,7 +19,9 @@ def register_friction_model(cls: type[FrictionModel]) -> type[FrictionModel]:
         raise TypeError(f"register_friction_model expects a FrictionModel subclass, got {cls!r}")
     existing = FRICTION_MODELS.get(cls.name)
     if existing is not None and existing is not cls:
-        raise ValueError(f"friction model name {cls.name!r} is already taken by {existing.__name__}")
+        raise ValueError(
+            f"friction model name {cls.name!r} is already taken by {existing.__name__}"
+        )
     FRICTION_MODELS[cls.name] = cls
     return cls
 

@@ -1,0 +1,105 @@
+"""Cost of one control period of the compiled core, against a pure-Python loop.
+
+Prints, measured in one run: microseconds per vehicle-period for one car and for a batch
+of 256 (default steps: 5 ms control period, 0.5 ms physics step), with the observer off
+and on, for every built-in friction model; vehicle-periods per second; and the ratio to a
+pure-Python loop of the same maths (`benchmarks/python_reference.py`).
+
+    python benchmarks/bench_core.py [--periods 400] [--repeats 5]
+
+Targets (issues 2 and 3): one vehicle-period under 2 us inside the core; a batch of 256
+at over 1e6 vehicle-periods/s on one core; the observer adds at most 50 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numba as nb
+import numpy as np
+
+from envs import core
+from envs.friction import BUILTIN_MODELS, make_friction_model
+from envs.simulator import Simulator
+
+V0 = 40.0  # [m/s]
+PRESSURE = 900.0  # [psi] moderate braking: no car stops within the timed periods
+
+
+@nb.njit(cache=True)
+def _repeat(kid, force, fp, has_state, veh, op, plant, obs, cmd, theta, noise, settings, periods):
+    for _ in range(periods):
+        core.advance(kid, force, fp, has_state, veh, op, plant, obs, cmd, theta, noise, settings)
+
+
+def time_core(model_name: str, n: int, observer_on: bool, periods: int, repeats: int) -> float:
+    """Best-of-``repeats`` seconds per vehicle-period inside the compiled core."""
+    sim = Simulator(model_name, n=n)
+    model = sim.model
+    force = model.compiled()[1]
+    settings = sim._settings.copy()
+    settings[core.S_OBSERVER] = 1.0 if observer_on else 0.0
+    cmd = np.full(n, PRESSURE)
+    best = np.inf
+    for _ in range(repeats + 1):  # the first run compiles
+        sim.reset(v0=V0)
+        args = (
+            model.kernel_id,
+            force,
+            sim._fp,
+            model.has_state,
+            sim._veh,
+            sim._op,
+            sim.plant,
+            sim.obs,
+            cmd,
+            sim.theta,
+            sim._no_noise,
+            settings,
+        )
+        t0 = time.perf_counter()
+        _repeat(*args, periods)
+        best = min(best, time.perf_counter() - t0)
+        assert not np.any(sim.stopped)
+    return best / (periods * n)
+
+
+def time_python(model_name: str, periods: int) -> float:
+    """Seconds per vehicle-period of the pure-Python loop of the same maths."""
+    from python_reference import python_period
+
+    model = make_friction_model(model_name)
+    sim = Simulator(model_name)
+    state = [V0, V0 / sim.vehicle.r, 0.0]
+    t0 = time.perf_counter()
+    for _ in range(periods):
+        state = python_period(model, sim, state, PRESSURE)
+    return (time.perf_counter() - t0) / periods
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--periods", type=int, default=400)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    print(
+        f"{'model':22s} {'N':>4s} {'observer':>8s} {'us/veh-period':>14s} "
+        f"{'veh-periods/s':>14s} {'x python':>9s} {'obs cost':>9s}"
+    )
+    for name in BUILTIN_MODELS:
+        py = time_python(name, periods=max(args.periods // 20, 5))
+        for n in (1, 256):
+            periods = args.periods if n == 1 else args.periods // 4
+            off = time_core(name, n, False, periods, args.repeats)
+            on = time_core(name, n, True, periods, args.repeats)
+            for label, t in (("off", off), ("on", on)):
+                extra = f"{(on / off - 1) * 100:+8.0f}%" if label == "on" else ""
+                print(
+                    f"{name:22s} {n:4d} {label:>8s} {t * 1e6:14.3f} {1 / t:14.0f} "
+                    f"{py / t:9.0f} {extra:>9s}"
+                )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,56 @@
+"""A braking run per friction model: the package's quick demonstration.
+
+    python -m envs [--v0 40] [--theta 1]
+
+Each model brakes from free rolling at ``v0`` on road ``theta`` with two constant
+pressures: the torque of mu = 0.6 (a firm stop that keeps the wheel turning on a dry road)
+and full pressure (the wheel locks). Prints stopping distance, stopping time and peak slip.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from .friction import BUILTIN_MODELS
+from .params import VehicleParams
+from .simulator import Simulator
+
+
+def braking_run(model: str, v0: float, theta: float, pressure: float) -> dict:
+    """Brake at constant ``pressure`` [psi] to the stop; returns the run's figures."""
+    sim = Simulator(model)
+    sim.reset(v0=v0, theta=theta)
+    peak_slip = 0.0
+    while not sim.stopped[0]:
+        sim.step(pressure)
+        peak_slip = max(peak_slip, float(sim.slip[0]))
+    return {
+        "model": model,
+        "pressure_psi": pressure,
+        "distance_m": float(sim.distance[0]),
+        "time_s": float(sim.time[0]),
+        "peak_slip": peak_slip,
+    }
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description="One braking run per friction model.")
+    parser.add_argument("--v0", type=float, default=40.0, help="initial speed [m/s]")
+    parser.add_argument("--theta", type=float, default=1.0, help="road: 1 dry, 2.5 wet, 4 icy")
+    args = parser.parse_args(argv)
+    vehicle = VehicleParams()
+    pressures = {"firm": vehicle.lock_pressure(0.6), "full": 10_000.0}
+    print(f"Braking from {args.v0} m/s on theta = {args.theta} (stop at 0.5 m/s)")
+    print(
+        f"{'model':22s} {'pressure':>14s} {'distance [m]':>13s} {'time [s]':>9s} {'peak slip':>10s}"
+    )
+    t0 = time.perf_counter()
+    for model in BUILTIN_MODELS:
+        for label, p in pressures.items():
+            r = braking_run(model, args.v0, args.theta, p)
+            print(
+                f"{model:22s} {label:>5s} {p:8.0f} {r['distance_m']:13.2f} "
+                f"{r['time_s']:9.3f} {r['peak_slip']:10.3f}"
+            )
+    print(f"({time.perf_counter() - t0:.1f} s, compilation included)")

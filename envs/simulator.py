@@ -1,0 +1,272 @@
+"""Validating Python API over the compiled core: a batch of N braking quarter-cars with
+their sliding-mode observers.
+
+>>> sim = Simulator("parameter_based", n=2)
+>>> sim.reset(v0=[30.0, 40.0])
+>>> sim.step(pressure=[800.0, 900.0], theta=[1.0, 2.5])   # one control period
+>>> sim.v, sim.mu_hat                                     # arrays of shape (2,)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from observer.kernel import (
+    E_Y,
+    MU_HAT,
+    N_OBS,
+    NU,
+    NU_EQ,
+    OMEGA_HAT,
+    OMEGA_MEAS,
+    V_HAT,
+)
+from observer.params import ObserverParams
+
+from . import core
+from .friction.base import FrictionModel
+from .friction.registry import resolve_friction_model
+from .params import VehicleParams, check_nonnegative, check_positive
+
+DEFAULT_PHYSICS_DT = 5e-4  # [s] physics sub-step
+DEFAULT_CONTROL_DT = 5e-3  # [s] control period
+DEFAULT_V_STOP = 0.5  # [m/s] stopping speed: the car is frozen there
+DEFAULT_V_FINE = 2.0  # [m/s] below it each sub-step is split in ceil(v_fine/v) parts
+
+_ENTRIES: dict[type, object] = {}
+
+
+def _entry(model_cls: type[FrictionModel]):
+    """A compiled entry point with the model's ``force`` bound as a constant.
+
+    Calling the cached core with a compiled function as an argument costs ~30 us of
+    argument typing per call; this small closure (compiled once per model class and
+    process) hides it."""
+    if model_cls not in _ENTRIES:
+        force = model_cls.compiled()[1]
+        kid = model_cls.kernel_id
+        has_state = model_cls.has_state
+
+        @nb.njit
+        def run(fp, veh, op, plant, obs, pressure_cmd, theta, noise, settings):
+            core.advance(
+                kid,
+                force,
+                fp,
+                has_state,
+                veh,
+                op,
+                plant,
+                obs,
+                pressure_cmd,
+                theta,
+                noise,
+                settings,
+            )
+
+        _ENTRIES[model_cls] = run
+    return _ENTRIES[model_cls]
+
+
+def _batch(name: str, value, n: int, positive: bool = False, nonnegative: bool = False):
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if positive and np.any(arr <= 0):
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    if nonnegative and np.any(arr < 0):
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+    return arr
+
+
+class Simulator:
+    """N quarter-cars braking on roads ``theta`` with one friction model, each with its
+    sliding-mode observer fed by the (optionally noisy) wheel speed.
+
+    Parameters
+    ----------
+    friction_model : str or FrictionModel
+        A registered name (``"lugre_dynamic"``, ``"lugre_pseudo_static"``,
+        ``"parameter_based"``) or a model instance, user models included.
+    n : int
+        Number of cars.
+    vehicle : VehicleParams
+    observer : ObserverParams
+    control_dt : float
+        [s] control period: pressure is held over one :meth:`step`.
+    physics_dt : float
+        [s] physics sub-step; ``control_dt`` must be a whole multiple of it.
+    v_stop : float
+        [m/s] stopping speed at which a car is frozen (slip is undefined at v = 0).
+    actuator_tau : float
+        [s] first-order lag of the applied pressure (0: applied at once).
+    omega_noise : float
+        Standard deviation of the wheel-speed measurement noise, as a fraction of
+        ``|omega|`` (0: noise-free), drawn from ``rng`` at every sub-step.
+    v_fine : float
+        [m/s] speed below which each sub-step is split into ``ceil(v_fine/v)`` parts.
+    """
+
+    def __init__(
+        self,
+        friction_model="parameter_based",
+        n: int = 1,
+        *,
+        vehicle: VehicleParams | None = None,
+        observer: ObserverParams | None = None,
+        control_dt: float = DEFAULT_CONTROL_DT,
+        physics_dt: float = DEFAULT_PHYSICS_DT,
+        v_stop: float = DEFAULT_V_STOP,
+        actuator_tau: float = 0.0,
+        omega_noise: float = 0.0,
+        v_fine: float = DEFAULT_V_FINE,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self.model = resolve_friction_model(friction_model)
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        self.n = int(n)
+        self.vehicle = vehicle if vehicle is not None else VehicleParams()
+        self.observer = observer if observer is not None else ObserverParams()
+        if not isinstance(self.vehicle, VehicleParams):
+            raise TypeError(f"vehicle must be a VehicleParams, got {vehicle!r}")
+        if not isinstance(self.observer, ObserverParams):
+            raise TypeError(f"observer must be an ObserverParams, got {observer!r}")
+        check_positive("Simulator", "control_dt", control_dt)
+        check_positive("Simulator", "physics_dt", physics_dt)
+        check_positive("Simulator", "v_stop", v_stop)
+        check_nonnegative("Simulator", "actuator_tau", actuator_tau)
+        check_nonnegative("Simulator", "omega_noise", omega_noise)
+        check_nonnegative("Simulator", "v_fine", v_fine)
+        n_sub = round(control_dt / physics_dt)
+        if n_sub < 1 or abs(n_sub * physics_dt - control_dt) > 1e-9 * control_dt:
+            raise ValueError(
+                f"control_dt ({control_dt!r} s) must be a whole multiple of physics_dt "
+                f"({physics_dt!r} s)"
+            )
+        self.control_dt = float(control_dt)
+        self.physics_dt = float(physics_dt)
+        self.n_sub = int(n_sub)
+        self.v_stop = float(v_stop)
+        self.actuator_tau = float(actuator_tau)
+        self.omega_noise = float(omega_noise)
+        self.v_fine = float(v_fine)
+        self.rng = rng if rng is not None else np.random.default_rng()
+        lag = 1.0 if actuator_tau == 0 else -math.expm1(-physics_dt / actuator_tau)
+        self._settings = np.array(
+            [lag, n_sub, physics_dt, v_stop, v_fine, omega_noise, 1.0], dtype=np.float64
+        )
+        self._fp = self.model.param_vector()
+        self._veh = self.vehicle.as_array()
+        g1, g2 = self.observer.gains(self.vehicle)
+        o = self.observer
+        self._op = np.array([g1, g2, o.K, o.delta, o.tau_eq, o.tau_mu], dtype=np.float64)
+        self._run = _entry(type(self.model))
+        self.plant = np.zeros((self.n, core.N_PLANT))
+        self.obs = np.zeros((self.n, N_OBS))
+        self.theta = np.ones(self.n)
+        self._no_noise = np.zeros((self.n, self.n_sub))
+        self.reset(v0=20.0)
+
+    # -- state ---------------------------------------------------------------------
+    def reset(
+        self,
+        v0=20.0,
+        *,
+        theta=None,
+        v_hat0_offset=0.0,
+        omega_hat0_offset=0.0,
+        index=None,
+    ) -> None:
+        """Free rolling at ``v0`` [m/s] (``omega = v0/r``, ``z = 0``, no pressure).
+
+        The observer starts at ``omega_hat = omega + omega_hat0_offset`` and ``v_hat =
+        r*omega + v_hat0_offset`` (offsets 0: the practical free-rolling initialisation;
+        the paper's run: +31 rad/s and +10 m/s). ``index`` (int, slice, mask or index
+        array) restricts the reset to some cars."""
+        idx = np.arange(self.n)[index if index is not None else slice(None)]
+        idx = np.atleast_1d(idx)
+        k = idx.size
+        v0 = _batch("v0", v0, k, positive=True)
+        if np.any(v0 <= self.v_stop):
+            raise ValueError(f"v0 must exceed v_stop = {self.v_stop} m/s, got {v0!r}")
+        dv = _batch("v_hat0_offset", v_hat0_offset, k)
+        dw = _batch("omega_hat0_offset", omega_hat0_offset, k)
+        omega = v0 / self.vehicle.r
+        self.plant[idx] = 0.0
+        self.plant[idx, core.V] = v0
+        self.plant[idx, core.OMEGA] = omega
+        self.obs[idx] = 0.0
+        self.obs[idx, OMEGA_HAT] = omega + dw
+        self.obs[idx, V_HAT] = self.vehicle.r * omega + dv
+        self.obs[idx, OMEGA_MEAS] = omega
+        self.obs[idx, E_Y] = -dw
+        if theta is not None:
+            self.theta[idx] = _batch("theta", theta, k, positive=True)
+
+    def step(self, pressure, theta=None) -> None:
+        """Advance all cars by one control period with ``pressure`` [psi] (commanded,
+        held; >= 0) and, if given, new roads ``theta`` (> 0)."""
+        cmd = _batch("pressure", pressure, self.n, nonnegative=True)
+        if theta is not None:
+            self.theta = _batch("theta", theta, self.n, positive=True)
+        self.advance(cmd)
+
+    def advance(self, pressure_cmd: np.ndarray) -> None:
+        """:meth:`step` without validation, for callers that checked their inputs
+        (``pressure_cmd``: float64 array of shape (n,))."""
+        if self.omega_noise > 0:
+            noise = self.rng.standard_normal((self.n, self.n_sub))
+        else:
+            noise = self._no_noise
+        self._run(
+            self._fp,
+            self._veh,
+            self._op,
+            self.plant,
+            self.obs,
+            pressure_cmd,
+            self.theta,
+            noise,
+            self._settings,
+        )
+
+    # -- read-outs (views or fresh arrays of shape (n,)) ----------------------------
+    v = property(lambda self: self.plant[:, core.V], doc="vehicle speed [m/s]")
+    omega = property(lambda self: self.plant[:, core.OMEGA], doc="wheel speed [rad/s]")
+    z = property(lambda self: self.plant[:, core.Z], doc="LuGre bristle state [m]")
+    distance = property(lambda self: self.plant[:, core.X], doc="distance travelled [m]")
+    time = property(lambda self: self.plant[:, core.T], doc="time since reset [s]")
+    mu = property(lambda self: self.plant[:, core.MU], doc="friction coefficient [-]")
+    pressure = property(lambda self: self.plant[:, core.PB], doc="applied pressure [psi]")
+    omega_hat = property(lambda self: self.obs[:, OMEGA_HAT], doc="observer omega [rad/s]")
+    v_hat = property(lambda self: self.obs[:, V_HAT], doc="observer speed [m/s]")
+    nu = property(lambda self: self.obs[:, NU], doc="raw injection [N]")
+    nu_eq = property(lambda self: self.obs[:, NU_EQ], doc="equivalent injection [N]")
+    mu_hat = property(lambda self: self.obs[:, MU_HAT], doc="friction estimate [-]")
+    e_y = property(lambda self: self.obs[:, E_Y], doc="output error [rad/s]")
+    omega_measured = property(lambda self: self.obs[:, OMEGA_MEAS], doc="measured omega")
+
+    @property
+    def stopped(self) -> np.ndarray:
+        """True where the car has reached the stopping speed."""
+        return self.plant[:, core.V] <= self.v_stop
+
+    @property
+    def slip(self) -> np.ndarray:
+        """True braking slip ``(v - r*omega)/v`` [-]."""
+        v = self.plant[:, core.V]
+        return (v - self.vehicle.r * self.plant[:, core.OMEGA]) / v
+
+    @property
+    def slip_hat(self) -> np.ndarray:
+        """Estimated slip ``(v_hat - r*omega_measured)/v_hat`` from the observer [-]."""
+        v_hat = np.maximum(self.obs[:, V_HAT], 1e-3)
+        return (v_hat - self.vehicle.r * self.obs[:, OMEGA_MEAS]) / v_hat

@@ -1,0 +1,85 @@
+"""The observer's discrete update, inlined by the compiled core at every physics step.
+
+Why implicit: near ``e_y = 0`` the injection acts as a gain ``(r/J)*K/delta ~ 1.1e6 1/s``,
+so explicit integration is stable only below ~1.8 microseconds. Backward Euler in ``e_y``
+(injection and ``g2`` term taken at the end of the step) is stable at any step and gives,
+during sliding, the step-averaged injection: ``nu`` is then the equivalent injection
+without chattering. The scalar equation it gives,
+
+    e*(1 + h*g2 + h*k/(|e| + delta)) = b,      k = r*K/J,
+
+with ``b`` the output error predicted without injection, has ``sgn(e) = sgn(b)`` and
+``|e|`` the positive root of ``a*|e|^2 + (a*delta + h*k - |b|)*|e| - |b|*delta = 0``,
+``a = 1 + h*g2``, evaluated in the cancellation-free form.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+# Columns of the observer state array ``obs[N, N_OBS]``.
+OMEGA_HAT, V_HAT, NU, NU_EQ, MU_HAT, E_Y, OMEGA_MEAS = range(7)
+N_OBS = 7
+OBS_COLUMNS = ("omega_hat", "v_hat", "nu", "nu_eq", "mu_hat", "e_y", "omega_measured")
+
+# Entries of the observer parameter vector ``op`` handed to the core.
+G1, G2, K_GAIN, DELTA, TAU_EQ, TAU_MU = range(6)
+N_OBS_PARAMS = 6
+
+
+@nb.njit(cache=True, inline="always")
+def filter_lag(h, tau):
+    """Exact first-order filter factor ``1 - exp(-h/tau)``; 1 (no filter) for tau = 0."""
+    return 1.0 if tau <= 0.0 else -math.expm1(-h / tau)
+
+
+@nb.njit(cache=True, inline="always")
+def observer_constants(op, r, inv_j, sigma_v_g, sigma_w, kb, m, fn, h):
+    """The constant tuple of :func:`observer_substep` for step ``h`` [s]."""
+    return (
+        h,
+        op[G1],
+        op[G2],
+        op[K_GAIN],
+        op[DELTA],
+        h * r * op[K_GAIN] * inv_j,
+        sigma_v_g,
+        sigma_w * inv_j,
+        kb * inv_j,
+        4.0 / m,
+        filter_lag(h, op[TAU_EQ]),
+        filter_lag(h, op[TAU_MU]),
+        1.0 / fn,
+    )
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def implicit_output_error(b, a, hk, delta):
+    """``e`` solving ``e*(a + hk/(|e| + delta)) = b`` (module docstring)."""
+    b_abs = abs(b)
+    q = a * delta + hk - b_abs
+    root = math.sqrt(q * q + 4.0 * a * b_abs * delta)
+    if q >= 0.0:
+        e_abs = 2.0 * b_abs * delta / (q + root)
+    else:
+        e_abs = (root - q) / (2.0 * a)
+    return e_abs if b >= 0.0 else -e_abs
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def observer_substep(oc, omega_hat, v_hat, nu_eq, mu_hat, omega_meas, pb):
+    """One step of ``h`` [s] with measured wheel speed ``omega_meas`` [rad/s] at its end
+    and applied pressure ``pb`` [psi] over it; ``oc`` from :func:`observer_constants`.
+    Returns ``(omega_hat, v_hat, nu, nu_eq, mu_hat, e_y)``; ``nu`` and ``nu_eq`` in N.
+    """
+    h, g1, g2, big_k, delta, hk, drag, damp_w, kb_over_j, four_over_m, lag_eq, lag_mu, inv_fn = oc
+    # Output error predicted by the injection-free part (explicit), then made implicit.
+    omega_free = omega_hat + h * (-damp_w * omega_hat - kb_over_j * pb)
+    e = implicit_output_error(omega_meas - omega_free, 1.0 + h * g2, hk, delta)
+    nu = big_k * e / (abs(e) + delta)
+    v_hat = v_hat + h * (-drag * v_hat + g1 * e - four_over_m * nu)
+    nu_eq = nu_eq + lag_eq * (nu - nu_eq)
+    mu_hat = mu_hat + lag_mu * (nu_eq * inv_fn - mu_hat)
+    return omega_meas - e, v_hat, nu, nu_eq, mu_hat, e

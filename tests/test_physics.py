@@ -1,0 +1,157 @@
+"""Physical checks of the core against closed forms, and its robustness envelope."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import VEHICLE, lock_pressure, run_profile
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from envs.friction import BUILTIN_MODELS, Burckhardt, StaticFrictionModel, make_friction_model
+from envs.friction.lugre import _pseudo_static_curve
+from envs.params import VehicleParams
+from envs.simulator import Simulator
+
+
+@pytest.mark.parametrize("vehicle", [VehicleParams(), VehicleParams(sigma_w=0.0)])
+def test_coasting_follows_the_drag_decay(model_name, vehicle):
+    """Zero pressure from free rolling: with the wheel rolling (slip ~ 0) the car and its
+    four wheels decay together, v = v0*exp(-lam*t) with
+    lam = (sigma_v*g*m + 4*sigma_w/r^2) / (m + 4*J/r^2)  (pure aerodynamic decay, slowed
+    by the wheels' inertia, when sigma_w = 0)."""
+    p = vehicle
+    lam = (p.sigma_v * p.g * p.m + 4 * p.sigma_w / p.r**2) / (p.m + 4 * p.J / p.r**2)
+    sim = Simulator(model_name, vehicle=p)
+    sim.reset(v0=30.0)
+    for _ in range(2000):  # 10 s
+        sim.step(0.0)
+    expected = 30.0 * math.exp(-lam * sim.time[0])
+    assert sim.v[0] == pytest.approx(expected, rel=2e-3)
+    assert abs(sim.slip[0]) < 0.01
+
+
+def _locked_distance(model, theta, v_from, v_stop=0.5, n=200_001):
+    """Integral of v/(g*mu_lock(v) + sigma_v*g*v) dv, mu_lock = steady mu at slip 1."""
+    v = np.linspace(v_stop, v_from, n)
+    f = v / (VEHICLE.g * model.mu_steady(1.0, v, theta) + VEHICLE.sigma_v * VEHICLE.g * v)
+    return float(np.sum((f[1:] + f[:-1]) * 0.5 * np.diff(v)))
+
+
+@pytest.mark.parametrize("theta", [1.0, 4.0])
+def test_locked_wheel_distance_is_the_sliding_friction_integral(model_name, theta):
+    model = make_friction_model(model_name)
+    sim = Simulator(model)
+    sim.reset(v0=40.0, theta=theta)
+    p = lock_pressure(theta)
+    while sim.omega[0] > 0:
+        sim.step(p)
+    x_lock, v_lock = sim.distance[0], sim.v[0]
+    assert sim.time[0] < 0.5
+    while not sim.stopped[0]:
+        sim.step(p)
+        assert sim.omega[0] == 0.0  # the brake holds the wheel
+    expected = x_lock + _locked_distance(model, theta, v_lock)
+    # dynamic LuGre: z tracks its steady state within ~0.1 ms when locked at speed
+    assert sim.distance[0] == pytest.approx(expected, rel=5e-4)
+
+
+def test_locked_wheel_spins_up_when_pressure_drops(model_name):
+    sim = Simulator(model_name)
+    sim.reset(v0=30.0)
+    for _ in range(40):
+        sim.step(lock_pressure(1.0))
+    assert sim.omega[0] == 0.0
+    for _ in range(120):  # 0.6 s
+        sim.step(0.0)
+    assert sim.omega[0] * VEHICLE.r > 0.9 * sim.v[0]  # back near free rolling
+    assert sim.slip[0] < 0.1
+
+
+def test_batch_equals_single_cars_with_per_car_theta(model_name):
+    thetas = np.array([0.7, 1.0, 2.5, 4.0, 5.0])
+    v0 = np.array([15.0, 25.0, 40.0, 55.0, 60.0])
+    pressures = np.random.default_rng(1).uniform(0, 8000, size=(300, 5))
+    batch = Simulator(model_name, n=5)
+    batch.reset(v0=v0, theta=thetas)
+    singles = [Simulator(model_name) for _ in range(5)]
+    for i, s in enumerate(singles):
+        s.reset(v0=v0[i], theta=thetas[i])
+    for p in pressures:
+        batch.step(p)
+        for i, s in enumerate(singles):
+            s.step(p[i])
+    for i, s in enumerate(singles):
+        np.testing.assert_array_equal(batch.plant[i], s.plant[0])
+        np.testing.assert_array_equal(batch.obs[i], s.obs[0])
+
+
+class PseudoStaticAsUserModel(StaticFrictionModel):
+    """The built-in pseudo-static curve through the user path (finite-difference
+    Jacobian, called compiled function)."""
+
+    name = "test_pseudo_static_user"
+    params_type = make_friction_model("lugre_pseudo_static").params_type
+    curve = staticmethod(_pseudo_static_curve)
+
+
+def test_user_model_path_matches_the_builtin_path():
+    user, builtin = Simulator(PseudoStaticAsUserModel()), Simulator("lugre_pseudo_static")
+    for sim in (user, builtin):
+        sim.reset(v0=40.0)
+    for k in range(600):
+        p = lock_pressure(1.0) if (k // 4) % 2 == 0 else 0.0
+        user.step(p)
+        builtin.step(p)
+    np.testing.assert_allclose(user.plant, builtin.plant, rtol=1e-6, atol=1e-6)
+
+
+def test_burckhardt_runs_in_the_core_and_brakes_near_its_peak():
+    sim = Simulator(Burckhardt())
+    sim.reset(v0=30.0)
+    while not sim.stopped[0]:
+        sim.step(VEHICLE.lock_pressure(0.6))  # below the peak torque: no lock
+    s_peak, mu_peak = Burckhardt().peak(15.0, 1.0)
+    mean_decel = (30.0 - 0.5) / sim.time[0]
+    assert 0.5 * VEHICLE.g < mean_decel < mu_peak * VEHICLE.g
+    assert sim.omega[0] > 0
+
+
+@pytest.mark.parametrize("theta", [0.5, 5.0])
+def test_envelope_is_finite_under_bang_bang_pressure(model_name, theta):
+    """60 m/s to the stop, pressure switched between 0 and 100x lock every period."""
+    sim = Simulator(model_name)
+    sim.reset(v0=60.0, theta=theta)
+    k = 0
+    while not sim.stopped[0]:
+        sim.step(1e5 * (k % 2))
+        k += 1
+        assert np.all(np.isfinite(sim.plant)) and np.all(np.isfinite(sim.obs))
+        assert sim.omega[0] >= 0.0
+        assert k < 20_000
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    model=st.sampled_from(BUILTIN_MODELS),
+    theta=st.floats(0.5, 5.0),
+    v0=st.floats(1.0, 60.0),
+    pressures=st.lists(st.floats(0.0, 2e4), min_size=1, max_size=120),
+)
+def test_random_pressure_sequences_keep_the_state_physical(model, theta, v0, pressures):
+    sim = Simulator(model)
+    sim.reset(v0=v0, theta=theta)
+    v_prev = v0
+    for p in pressures * 3:
+        sim.step(p)
+        assert np.all(np.isfinite(sim.plant))
+        assert sim.omega[0] >= 0.0
+        assert sim.v[0] <= v_prev + 1e-12
+        v_prev = sim.v[0]
+
+
+def test_speeds_returned_by_run_profile_helper_decrease():
+    sim = Simulator("parameter_based")
+    sim.reset(v0=20.0)
+    v = run_profile(sim, [3000.0] * 2000)
+    assert np.all(np.diff(v[:, 0]) <= 0) and sim.stopped[0]

@@ -1,0 +1,1 @@
+"""Training and evaluation entry points (issues 5 and 6)."""
