@@ -245,7 +245,7 @@ def advance(kid, force, fp, has_state, veh, op, plant, obs, pressure_cmd, theta,
 
     Each sub-step of ``h`` is split into ``ceil(v_fine/v)`` equal parts below ``v_fine``:
     the slip time constant falls in proportion to ``v``. Cars at or below ``v_stop`` are
-    left untouched.
+    left untouched. ``plant[:, MU]`` is the friction coefficient at the period's end.
     """
     work = np.zeros(1)
     c = _constants(veh)
@@ -272,9 +272,9 @@ def advance(kid, force, fp, has_state, veh, op, plant, obs, pressure_cmd, theta,
             pb = plant[i, PB] + lag * (pressure_cmd[i] - plant[i, PB])
             n_fine = 1 if v >= v_fine else min(int(math.ceil(v_fine / v)), _MAX_FINE)
             hf = h / n_fine
-            v1, vr1, z1, mu = v, vr, z, 0.0
+            v1, vr1, z1 = v, vr, z
             for _ in range(n_fine):
-                v1, vr1, z1, mu = wheel_substep(
+                v1, vr1, z1, _ = wheel_substep(
                     kid, force, fp, work, has_state, c, v1, vr1, z1, pb, theta[i], hf
                 )
             frac = 1.0
@@ -283,7 +283,6 @@ def advance(kid, force, fp, has_state, veh, op, plant, obs, pressure_cmd, theta,
                 v1 = v_stop
                 vr1 = vr + frac * (vr1 - vr)
                 z1 = z + frac * (z1 - z)
-                mu = plant[i, MU] + frac * (mu - plant[i, MU])
             elif observer_on:  # the observer sees the wheel speed at the sub-step's end
                 omega_meas = (v1 - vr1) * inv_r
                 if omega_noise > 0.0:
@@ -309,7 +308,10 @@ def advance(kid, force, fp, has_state, veh, op, plant, obs, pressure_cmd, theta,
             plant[i, V] = v1
             plant[i, Z] = z1
             plant[i, PB] = pb
-            plant[i, MU] = mu
             vr_all[i] = vr1
     for i in range(n):
-        plant[i, OMEGA] = (plant[i, V] - vr_all[i]) * inv_r
+        v = plant[i, V]
+        plant[i, OMEGA] = (v - vr_all[i]) * inv_r
+        plant[i, MU] = _friction(
+            kid, force, fp, work, has_state, vr_all[i], v, plant[i, Z], theta[i], False
+        )[0]

@@ -11,6 +11,11 @@ without chattering. The scalar equation it gives,
 with ``b`` the output error predicted without injection, has ``sgn(e) = sgn(b)`` and
 ``|e|`` the positive root of ``a*|e|^2 + (a*delta + h*k - |b|)*|e| - |b|*delta = 0``,
 ``a = 1 + h*g2``, evaluated in the cancellation-free form.
+
+Locked wheel: the plant's brake is a friction torque that holds the wheel at 0; the
+observer's model gets the same constraint (``omega_hat >= 0``). While it holds, the
+friction is not observable from the wheel speed, so ``nu_eq`` and ``mu_hat`` keep their
+last value and ``v_hat`` is propagated with it.
 """
 
 from __future__ import annotations
@@ -78,6 +83,13 @@ def observer_substep(oc, omega_hat, v_hat, nu_eq, mu_hat, omega_meas, pb):
     # Output error predicted by the injection-free part (explicit), then made implicit.
     omega_free = omega_hat + h * (-damp_w * omega_hat - kb_over_j * pb)
     e = implicit_output_error(omega_meas - omega_free, 1.0 + h * g2, hk, delta)
+    if omega_meas <= 0.0 or omega_meas - e < 0.0:
+        # The wheel is locked, or the estimated one would turn backwards: the brake (a
+        # friction torque) holds both at 0. Friction is then not observable (the brake
+        # torque balances whatever the road gives), so the estimate is held and v_hat
+        # dead-reckons with it; omega_hat stays at 0 instead of running away.
+        v_hat = v_hat + h * (-drag * v_hat - four_over_m * nu_eq)
+        return 0.0, v_hat, nu_eq, nu_eq, mu_hat, omega_meas
     nu = big_k * e / (abs(e) + delta)
     v_hat = v_hat + h * (-drag * v_hat + g1 * e - four_over_m * nu)
     nu_eq = nu_eq + lag_eq * (nu - nu_eq)

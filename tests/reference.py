@@ -92,3 +92,70 @@ def ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa):
         out[k, 1] = w
         out[k, 2] = x
     return out, x, t
+
+
+@nb.njit(cache=True)
+def ref_observer_gains(alpha):
+    """Eq 17: g1 = (4J/(r m))(sigma_v g - alpha), g2 = alpha - sigma_w/J."""
+    return 4.0 * J / (R * M) * (SIGMA_V * G - alpha), alpha - SIGMA_W / J
+
+
+@nb.njit(cache=True)
+def ref_run_observed(
+    model, theta, pressure, ctrl_dt, v0, v_stop, dt, w_hat0, v_hat0, alpha, k_gain, delta, tau_eq
+):
+    """Plant and continuous observer together by explicit Euler at ``dt`` (<= 0.5 us:
+    the injection's time constant is ~0.9 us). The equivalent injection is the output of
+    ``tau_eq*dnu_eq/dt = nu - nu_eq``. Returns per-period-end rows
+    ``(v, omega, mu, omega_hat, v_hat, mu_hat, e_y)``; rows after the stop are NaN."""
+    n_per = pressure.size
+    steps = int(round(ctrl_dt / dt))
+    g1, g2 = ref_observer_gains(alpha)
+    v, w, z = v0, v0 / R, 0.0
+    w_hat, v_hat, nu_eq = w_hat0, v_hat0, 0.0
+    out = np.full((n_per, 7), np.nan)
+    mu = 0.0
+    for k in range(n_per):
+        pb = pressure[k]
+        for _ in range(steps):
+            vr = v - R * w
+            if model == 0:
+                a = theta * SIGMA0 * abs(vr) / ref_h(vr)
+                zdot = vr - a * z
+                mu = SIGMA0 * z + SIGMA1 * zdot + SIGMA2 * vr
+            else:
+                zdot = 0.0
+                mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta)
+            dv = -SIGMA_V * G * v - 4.0 / M * mu * FN
+            torque = R * mu * FN - SIGMA_W * w
+            dw = 0.0 if (w <= 0.0 and KB * pb >= torque) else (torque - KB * pb) / J
+            e_y = w - w_hat
+            nu = k_gain * e_y / (abs(e_y) + delta)
+            dv_hat = -SIGMA_V * G * v_hat + g1 * e_y - 4.0 / M * nu
+            dw_hat = -SIGMA_W / J * w_hat - KB / J * pb + g2 * e_y + R / J * nu
+            v += dt * dv
+            w = max(w + dt * dw, 0.0)
+            z += dt * zdot
+            if w <= 0.0 or w_hat + dt * dw_hat < 0.0:  # wheels held at 0: estimate held
+                w_hat = 0.0
+                v_hat += dt * (-SIGMA_V * G * v_hat - 4.0 / M * nu_eq)
+            else:
+                nu_eq += dt / tau_eq * (nu - nu_eq)
+                v_hat += dt * dv_hat
+                w_hat += dt * dw_hat
+        if v <= v_stop:
+            break
+        vr = v - R * w
+        if model == 0:
+            a = theta * SIGMA0 * abs(vr) / ref_h(vr)
+            mu = SIGMA0 * z + SIGMA1 * (vr - a * z) + SIGMA2 * vr
+        else:
+            mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta)
+        out[k, 0] = v
+        out[k, 1] = w
+        out[k, 2] = mu
+        out[k, 3] = w_hat
+        out[k, 4] = v_hat
+        out[k, 5] = nu_eq / FN
+        out[k, 6] = w - w_hat
+    return out

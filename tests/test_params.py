@@ -27,8 +27,13 @@ def test_immutable():
 
 @pytest.mark.parametrize("field", ["r", "J", "m", "kb", "g"])
 @pytest.mark.parametrize(
-    "value, match", [(0.0, "finite and > 0"), (-1.0, "finite and > 0"),
-                     (float("nan"), "finite"), (float("inf"), "finite")]
+    "value, match",
+    [
+        (0.0, "finite and > 0"),
+        (-1.0, "finite and > 0"),
+        (float("nan"), "finite"),
+        (float("inf"), "finite"),
+    ],
 )
 def test_rejects_non_positive(field, value, match):
     with pytest.raises(ValueError, match=f"VehicleParams.{field} must be {match}, got"):
