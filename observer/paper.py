@@ -26,19 +26,25 @@ Observer
     sub-step from ``numpy.random.default_rng(seed)``.
 
 Convergence metrics (one table row per scenario)
+    The wheel may lock (omega = 0) and, under the parameter-based model, unlock again when
+    the locked-wheel friction torque overtakes the brake as the car slows. While it is
+    locked the friction is not observable from the wheel speed (the brake torque balances
+    whatever the road gives); the observer then holds its last estimate. So the metrics
+    only use instants where the wheel turns (omega > 0) above the stopping speed:
+
     * ``ey_settle_s``: time [s] after which ``|e_y| < 0.01 rad/s`` at every later control
-      instant (5 ms resolution) while the wheel turns. In the noisy run ``e_y`` never gets
+      instant (5 ms resolution) where the wheel turns. In the noisy run ``e_y`` never gets
       that small (it is noise-sized); the criterion there is that the 5-sample running
       median of ``|e_y|`` stays below 3 noise standard deviations, ``3*0.03*|omega|``.
-    * ``mu_err_rms`` and ``mu_err_max``: RMS and max of ``mu_hat - mu`` over the settled
-      window: from ``0.05 s + 6*tau_mu`` on (0.05 s noise-free, 0.35 s noisy: the mu_hat
-      filter must first forget the reaching phase, where mu_hat starts near -K/Fn), before the
-      wheel first locks and above the stopping speed. With the wheel locked the friction is
-      not observable: the observer then returns the brake torque, not the road's.
-    * ``ev_rate_fit``: minus the slope [1/s] of a least-squares line through
-      ``log|v - v_hat|`` against time over the same window, next to the theory
-      ``sigma_v*g = 0.04905 1/s`` (the invariant zero of (A, D, C)); ``ev_rate_full_run``
-      is the same fit over the whole run, lock included.
+    * ``mu_err_rms`` and ``mu_err_max``: RMS and max of ``mu_hat - mu`` from
+      ``0.05 s + 6*tau_mu`` on (0.05 s noise-free; 0.35 s noisy, as the mu_hat filter must
+      first forget the reaching phase, where mu_hat starts near -K/Fn), wheel turning.
+    * ``ev_rate_fit_1_s``: minus the slope [1/s] of a least-squares line through
+      ``log|v - v_hat|`` against time over the same instants, up to the first lock (after
+      it, v_hat has dead-reckoned on the held estimate), next to the theory
+      ``sigma_v*g = 0.04905 1/s`` (the invariant zero of (A, D, C));
+      ``ev_rate_full_run_1_s`` is the same fit over the whole run, reaching phase and locks
+      included. ``t_lock_s`` is the first lock, ``locked_s`` the total locked time.
 
 Output in DIR
     ``<scenario>.png`` (omega, v, e_y, e_v, Pb, mu against time), ``mu_<model>.png`` (mu and
@@ -95,6 +101,7 @@ COLUMNS = (
     "hold_psi",
     "t_end_s",
     "t_lock_s",
+    "locked_s",
     "ey_settle_s",
     "ey_criterion",
     "window_start_s",
@@ -166,27 +173,8 @@ def pressure_at(t: float, hold: float) -> float:
 
 
 def _sample(sim: Simulator) -> list[float]:
-    """The current state of car 0, in SIGNALS order."""
-    return [
-        float(x[0])
-        for x in (
-            sim.time,
-            sim.v,
-            sim.omega,
-            sim.omega_hat,
-            sim.v_hat,
-            sim.omega_measured,
-            sim.e_y,
-            sim.mu,
-            sim.mu_hat,
-            sim.nu,
-            sim.nu_eq,
-            sim.pressure,
-            sim.slip,
-            sim.z,
-            sim.distance,
-        )
-    ]
+    """The current state of car 0, in SIGNALS order (``t`` is ``sim.time``)."""
+    return [float(getattr(sim, "time" if name == "t" else name)[0]) for name in SIGNALS]
 
 
 def simulate(sc: Scenario, seed: int = 0) -> dict[str, np.ndarray]:
@@ -226,10 +214,22 @@ def lock_time(tr: dict) -> float:
 
 
 def turning(tr: dict) -> np.ndarray:
-    """Mask of the instants before the first lock and above the stopping speed."""
+    """Mask of the instants where the wheel turns (omega > 0) above the stopping speed."""
+    return (tr["omega"] > 0.0) & (tr["v"] > tr["v_stop"])
+
+
+def before_lock(tr: dict) -> np.ndarray:
+    """Mask of the instants before the wheel first locks (all of them if it never does)."""
     t_lock = lock_time(tr)
-    before = tr["t"] < t_lock if np.isfinite(t_lock) else np.ones(tr["t"].size, bool)
-    return before & (tr["v"] > tr["v_stop"])
+    return tr["t"] < t_lock if np.isfinite(t_lock) else np.ones(tr["t"].size, bool)
+
+
+def locked_intervals(tr: dict) -> list[tuple[float, float]]:
+    """``(start, end)`` [s] of each run of locked samples (omega <= 0)."""
+    locked = np.concatenate([[False], tr["omega"] <= 0.0, [False]])
+    edges = np.nonzero(np.diff(locked.astype(int)))[0]
+    t = tr["t"]
+    return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def settle_time(t: np.ndarray, inside: np.ndarray) -> float:
@@ -257,7 +257,8 @@ def ey_settle(tr: dict, noise: float) -> tuple[float, str]:
 
 
 def settled(tr: dict, tau_mu: float) -> tuple[np.ndarray, float]:
-    """Mask of the settled window and its start [s] (SETTLE_START + FILTER_SETTLE*tau_mu)."""
+    """Mask of the settled instants while the wheel turns, and the window's start [s]
+    (SETTLE_START + FILTER_SETTLE*tau_mu)."""
     start = SETTLE_START + FILTER_SETTLE * tau_mu
     return turning(tr) & (tr["t"] >= start), start
 
@@ -274,6 +275,7 @@ def convergence_row(sc: Scenario, tr: dict) -> dict:
     """The scenario's row of the convergence table (COLUMNS)."""
     window, start = settled(tr, sc.tau_mu)
     err = (tr["mu_hat"] - tr["mu"])[window]
+    fit = window & before_lock(tr)
     t_settle, criterion = ey_settle(tr, sc.noise)
     return {
         "scenario": sc.name,
@@ -284,12 +286,13 @@ def convergence_row(sc: Scenario, tr: dict) -> dict:
         "hold_psi": float(tr["hold"]),
         "t_end_s": float(tr["t"][-1]),
         "t_lock_s": lock_time(tr),
+        "locked_s": sum(b - a for a, b in locked_intervals(tr)),
         "ey_settle_s": t_settle,
         "ey_criterion": criterion,
         "window_start_s": start,
         "mu_err_rms": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
         "mu_err_max": float(np.max(np.abs(err))) if err.size else float("nan"),
-        "ev_rate_fit_1_s": decay_rate(tr["t"][window], tr["e_v"][window]),
+        "ev_rate_fit_1_s": decay_rate(tr["t"][fit], tr["e_v"][fit]),
         "ev_rate_theory_1_s": theory_rate(),
         "ev_rate_full_run_1_s": decay_rate(tr["t"], tr["e_v"]),
     }
@@ -297,12 +300,10 @@ def convergence_row(sc: Scenario, tr: dict) -> dict:
 
 # -- figures -------------------------------------------------------------------------------
 def _shade_lock(ax, tr: dict, label: bool = False) -> None:
-    """Grey band over the locked-wheel interval (mu not observable there)."""
-    t_lock = lock_time(tr)
-    if np.isfinite(t_lock):
-        ax.axvspan(
-            t_lock, tr["t"][-1], color="0.85", zorder=0, label="wheel locked" if label else None
-        )
+    """Grey bands over the locked-wheel intervals (mu not observable there)."""
+    for i, (t0, t1) in enumerate(locked_intervals(tr)):
+        name = "wheel locked" if label and i == 0 else None
+        ax.axvspan(t0, t1, color="0.85", zorder=0, label=name)
 
 
 def _title(sc: Scenario) -> str:
@@ -428,9 +429,11 @@ def write_tables(rows: list[dict], out: Path) -> None:
         writer.writeheader()
         writer.writerows({k: _csv_cell(v) for k, v in row.items()} for row in rows)
     notes = (
-        "\n`ey_settle_s`: e_y stays inside `ey_criterion` from then on, while the wheel turns. "
-        "`mu_err_*` and `ev_rate_fit_1_s`: from `window_start_s` until the wheel first locks "
-        "(`t_lock_s`) or the car stops. `ev_rate_full_run_1_s`: fit over the whole run.\n"
+        "\n`ey_settle_s`: e_y stays inside `ey_criterion` from then on while the wheel turns. "
+        "`mu_err_*`: from `window_start_s` on, wheel turning (omega > 0), car above the "
+        "stopping speed. `ev_rate_fit_1_s`: the same instants up to the first lock "
+        "(`t_lock_s`); `ev_rate_full_run_1_s`: fit over the whole run. `locked_s`: total "
+        "time with the wheel locked (friction not observable).\n"
     )
     (out / "convergence.md").write_text(markdown_table(rows) + notes)
 

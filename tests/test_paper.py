@@ -87,3 +87,16 @@ def test_traces_start_from_the_paper_mismatch_and_decay_at_the_invariant_zero(qu
     # The ramp: linear over 0.5 s to the hold level.
     assert tr["pressure"][-1] == pytest.approx(HOLD_DYNAMIC_THETA1, rel=1e-3)
     assert np.all(np.diff(tr["pressure"]) >= 0)
+
+
+def test_metric_helpers_on_synthetic_traces():
+    t = np.linspace(0.0, 2.0, 401)
+    assert paper.decay_rate(t, -7.0 * np.exp(-0.3 * t)) == pytest.approx(0.3, rel=1e-9)
+    assert paper.settle_time(t, t > 0.5) == pytest.approx(t[t > 0.5][0])
+    assert math.isnan(paper.settle_time(t, t < 1.0))
+    omega = np.where((t >= 0.5) & (t <= 1.0), 0.0, 10.0)
+    tr = {"t": t, "omega": omega, "v": np.full_like(t, 20.0), "v_stop": np.array(0.5)}
+    assert paper.locked_intervals(tr) == [(0.5, 1.0)]
+    assert paper.lock_time(tr) == 0.5
+    assert not paper.turning(tr)[(t >= 0.5) & (t <= 1.0)].any()
+    assert paper.before_lock(tr).sum() == np.count_nonzero(t < 0.5)

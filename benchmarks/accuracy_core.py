@@ -1,0 +1,44 @@
+"""Accuracy of the core at its default steps against the fine-step reference.
+
+Runs the 36 cases of ``tests/test_core_reference.py`` (three models, theta 1, 2.5, 4,
+four pressure profiles) and prints the stopping-distance error and the largest speed
+error at period ends against explicit Euler at 1 us (``tests/reference.py``).
+
+    python benchmarks/accuracy_core.py
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from reference import MODEL_IDS, ref_run  # noqa: E402
+from test_core_reference import N_PERIODS, V0, _core_run, _profiles  # noqa: E402
+
+from envs.simulator import DEFAULT_CONTROL_DT  # noqa: E402
+
+
+def main() -> None:
+    print(f"{'model':20s} {'theta':>5s} {'profile':18s} {'d_ref [m]':>10s} "
+          f"{'d err [%]':>10s} {'max |dv| [m/s]':>15s}")
+    worst_d = worst_v = 0.0
+    for model in MODEL_IDS:
+        for theta in (1.0, 2.5, 4.0):
+            for name, pressure in _profiles(theta).items():
+                ref, x_ref, _ = ref_run(MODEL_IDS[model], np.full(N_PERIODS, theta), pressure,
+                                        DEFAULT_CONTROL_DT, V0, 0.5, 1e-6, 0.0)
+                speeds, x, _ = _core_run(model, theta, pressure)
+                d_err = (x - x_ref) / x_ref * 100
+                v_err = float(np.max(np.abs(speeds - ref[: len(speeds), 0])))
+                worst_d, worst_v = max(worst_d, abs(d_err)), max(worst_v, v_err)
+                print(f"{model:20s} {theta:5.1f} {name:18s} {x_ref:10.3f} {d_err:+10.4f} "
+                      f"{v_err:15.4f}")
+    print(f"worst: distance {worst_d:.4f} %, speed {worst_v:.4f} m/s")
+
+
+if __name__ == "__main__":
+    main()
