@@ -175,6 +175,15 @@ class Simulator:
         self._no_noise = np.zeros((self.n, self.n_sub))
         self.reset(v0=20.0)
 
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_run"]  # a compiled closure: rebuilt on unpickling
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._run = _entry(type(self.model))
+
     # -- state ---------------------------------------------------------------------
     def reset(
         self,
@@ -219,13 +228,15 @@ class Simulator:
             self.theta = _batch("theta", theta, self.n, positive=True)
         self.advance(cmd)
 
-    def advance(self, pressure_cmd: np.ndarray) -> None:
+    def advance(self, pressure_cmd: np.ndarray, noise: np.ndarray | None = None) -> None:
         """:meth:`step` without validation, for callers that checked their inputs
-        (``pressure_cmd``: float64 array of shape (n,))."""
-        if self.omega_noise > 0:
-            noise = self.rng.standard_normal((self.n, self.n_sub))
-        else:
-            noise = self._no_noise
+        (``pressure_cmd``: float64 array of shape (n,)). ``noise``: standard normal draws
+        of shape (n, n_sub) for the wheel-speed noise (default: drawn from ``rng``)."""
+        if noise is None:
+            if self.omega_noise > 0:
+                noise = self.rng.standard_normal((self.n, self.n_sub))
+            else:
+                noise = self._no_noise
         self._run(
             self._fp,
             self._veh,

@@ -1,0 +1,140 @@
+"""A stable-baselines3 ``VecEnv`` backed by the batched braking core.
+
+``make_sb3_vec_env(num_envs, seed=S, **config)`` behaves step for step like SB3's
+``DummyVecEnv`` of ``gymnasium.make("QuarterCarBraking-v0", **config)`` envs seeded
+``S + i`` (SAME_STEP autoreset: a finished episode's last observation goes to
+``info["terminal_observation"]``, ``info["TimeLimit.truncated"]`` flags the time limit,
+and the returned observation is the new episode's first), but steps all cars in one
+compiled call.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from envs import MAX_EPISODE_STEPS
+from envs.batch import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES, BrakingBatch
+from envs.config import resolve_config
+
+
+class BrakingVecEnv(VecEnv):
+    """N braking cars as an SB3 ``VecEnv``; see :func:`make_sb3_vec_env`."""
+
+    def __init__(self, num_envs: int, max_episode_steps: int | None = MAX_EPISODE_STEPS,
+                 full_info: bool = True, **config) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or (
+            num_envs < 1
+        ):
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self.render_mode = None
+        self._base_config = resolve_config(config)
+        self.config = self._base_config
+        self._batch = BrakingBatch(self.config, int(num_envs))
+        self.max_episode_steps = max_episode_steps
+        self.full_info = full_info
+        self.observation_names = OBSERVATION_NAMES
+        self._rngs: list = [None] * int(num_envs)
+        self._elapsed = np.zeros(int(num_envs), dtype=np.int64)
+        self._actions = np.zeros((int(num_envs), 1))
+        super().__init__(
+            int(num_envs),
+            spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32),
+            spaces.Box(-1.0, 1.0, (1,), np.float32),
+        )
+
+    # -- VecEnv API --------------------------------------------------------------
+    def reset(self):
+        options = self._options[0]
+        if any(o != options for o in self._options):
+            raise ValueError("BrakingVecEnv: every sub-env must get the same reset options")
+        for i in range(self.num_envs):
+            if self._seeds[i] is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(self._seeds[i])
+        self.config = BrakingBatch.resolve(options or None, self._base_config)
+        self._batch.reconfigure(self.config)
+        for i in range(self.num_envs):
+            self._batch.reset_car(i, self._rngs[i])
+        self._elapsed[:] = 0
+        self.reset_infos = [self._info(i) for i in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return self._batch.observations()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
+        if a.shape[1] != 1 or not np.all(np.isfinite(a)):
+            raise ValueError(f"actions must be finite, of shape ({self.num_envs}, 1)")
+        self._actions[:] = a
+
+    def step_wait(self):
+        batch = self._batch
+        terminated = batch.step(self._actions)
+        self._elapsed += 1
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        if self.max_episode_steps is not None:
+            truncated = self._elapsed >= self.max_episode_steps
+        dones = terminated | truncated
+        obs = batch.observations()
+        rewards = batch.reward.astype(np.float32)
+        infos = [self._info(i) for i in range(self.num_envs)]
+        for i in np.flatnonzero(dones):
+            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            infos[i]["terminal_observation"] = obs[i].copy()
+        done_idx = np.flatnonzero(dones)
+        if done_idx.size:
+            if self.config is not self._base_config:
+                self.config = self._base_config
+                batch.reconfigure(self.config)
+            for i in done_idx:
+                batch.reset_car(int(i), self._rngs[i])
+                self._elapsed[i] = 0
+                self.reset_infos[i] = self._info(int(i))
+            obs[done_idx] = batch.observations()[done_idx]
+        for i in np.flatnonzero(~dones):
+            infos[i]["TimeLimit.truncated"] = False
+        return obs, rewards, dones, infos
+
+    def _info(self, i: int) -> dict:
+        return self._batch.info(i) if self.full_info else {}
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        if list(self._get_indices(indices)) != list(range(self.num_envs)):
+            raise ValueError("BrakingVecEnv: attributes are shared by all sub-envs")
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+        return [getattr(self, method_name)(*method_args, **method_kwargs)
+                for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    @property
+    def simulator(self):
+        return self._batch.sim
+
+
+def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, full_info: bool = True,
+                     max_episode_steps: int | None = MAX_EPISODE_STEPS, **config) -> BrakingVecEnv:
+    """An SB3 ``VecEnv`` of ``num_envs`` braking cars under one config (the keys of
+    :func:`envs.config.default_config`); car ``i`` seeded ``seed + i``.
+
+    ``full_info=False`` skips building the per-car ``info`` dicts (only
+    ``TimeLimit.truncated`` and ``terminal_observation`` are filled in), for training
+    throughput; ``VecMonitor`` and ``evaluate_policy`` work either way."""
+    env = BrakingVecEnv(num_envs, max_episode_steps=max_episode_steps, full_info=full_info,
+                        **config)
+    if seed is not None:
+        env.seed(seed)
+    return env

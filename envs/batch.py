@@ -1,0 +1,179 @@
+"""N braking episodes on one compiled simulator: what the single env, the native vector
+env and the SB3 adapter share (episode sampling, observation, reward, info).
+
+Each car draws everything random (its road, its initial speed, its wheel-speed noise)
+from its own generator, so car ``i`` of a batch seeded ``S + i`` reproduces a single car
+seeded ``S + i`` exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import resolve_config
+from .road import RoadProfile
+from .simulator import Simulator
+
+OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
+OBS_LOW = np.array([0.0, -3.0, -1.0, -1.0, 0.0], dtype=np.float32)
+OBS_HIGH = np.array([2.0, 3.0, 2.0, 1.0, 1.0], dtype=np.float32)
+REWARD_TERMS = ("distance", "lock", "pressure_rate")
+_PHYSICS_KEYS = (
+    "friction_model", "observer", "control_dt", "physics_dt", "v_stop", "actuator_tau",
+    "omega_noise",
+)
+
+
+def _simulator(config: dict, n: int) -> Simulator:
+    return Simulator(
+        config["friction_model"], n, observer=config["observer"],
+        control_dt=config["control_dt"], physics_dt=config["physics_dt"],
+        v_stop=config["v_stop"], actuator_tau=config["actuator_tau"],
+        omega_noise=config["omega_noise"],
+    )
+
+
+class BrakingBatch:
+    """The episodes of ``n`` cars under one resolved config (see :mod:`envs.config`)."""
+
+    def __init__(self, config: dict, n: int) -> None:
+        self.n = n
+        self.config = config
+        self.sim = _simulator(config, n)
+        self.rngs: list[np.random.Generator | None] = [None] * n
+        self.v0 = np.zeros(n)
+        self.d_ref = np.ones(n)  # [m] v0^2/(2g): scale of the distance reward
+        self.reward_terms = {k: np.zeros(n) for k in REWARD_TERMS}
+        self.reward = np.zeros(n)
+
+    # -- configuration -----------------------------------------------------------
+    def reconfigure(self, config: dict) -> None:
+        """Adopt a new resolved config; rebuilds the simulator if its physics changed."""
+        if any(config[k] != self.config[k] for k in _PHYSICS_KEYS):
+            self.sim = _simulator(config, self.n)
+        self.config = config
+
+    @staticmethod
+    def resolve(overrides: dict | None, base: dict) -> dict:
+        return resolve_config(overrides, base=base) if overrides else base
+
+    # -- episodes ----------------------------------------------------------------
+    def reset_car(self, i: int, rng: np.random.Generator) -> None:
+        """Start car ``i``'s episode: sample its road and speed from ``rng``."""
+        self.rngs[i] = rng
+        cfg = self.config
+        theta = cfg["theta"]
+        if isinstance(theta, tuple):
+            theta0 = float(rng.uniform(*theta))
+        elif isinstance(theta, RoadProfile):
+            theta0 = theta.pieces[0][1]
+        else:
+            theta0 = theta
+        v0 = cfg["v0"]
+        v0 = float(rng.uniform(*v0)) if isinstance(v0, tuple) else v0
+        self.sim.reset(
+            v0=v0, theta=theta0, v_hat0_offset=cfg["v_hat0_offset"],
+            omega_hat0_offset=cfg["omega_hat0_offset"], index=i,
+        )
+        self.v0[i] = v0
+        self.d_ref[i] = v0 * v0 / (2.0 * self.sim.vehicle.g)
+        for k in REWARD_TERMS:
+            self.reward_terms[k][i] = 0.0
+        self.reward[i] = 0.0
+
+    def step(self, actions: np.ndarray, frozen: np.ndarray | None = None) -> np.ndarray:
+        """Apply ``actions`` (shape (n, 1), validated by the caller: finite) for one
+        control period; returns ``terminated`` (the car reached the stopping speed).
+
+        Cars listed in ``frozen`` (indices, set at rest by the caller) draw no noise."""
+        cfg = self.config
+        sim = self.sim
+        pressure = (np.clip(actions[:, 0], -1.0, 1.0) + 1.0) * (0.5 * cfg["p_max"])
+        theta = cfg["theta"]
+        if isinstance(theta, RoadProfile):
+            i = np.searchsorted(theta.starts, sim.plant[:, 3], side="right") - 1
+            sim.theta[:] = theta.thetas[np.maximum(i, 0)]
+        noise = None
+        if cfg["omega_noise"] > 0:
+            noise = np.zeros((self.n, sim.n_sub))
+            skip = set() if frozen is None else set(frozen.tolist())
+            for i, rng in enumerate(self.rngs):
+                if i not in skip:
+                    noise[i] = rng.standard_normal(sim.n_sub)
+        x0 = sim.plant[:, 3].copy()
+        p0 = sim.plant[:, 6].copy()
+        sim.advance(pressure, noise)
+        terms = self.reward_terms
+        terms["distance"][:] = -(sim.plant[:, 3] - x0) / self.d_ref
+        terms["lock"][:] = -cfg["control_dt"] * (sim.slip > cfg["lock_slip"])
+        terms["pressure_rate"][:] = -np.abs(sim.plant[:, 6] - p0) / cfg["p_max"]
+        self.reward[:] = (
+            cfg["reward_distance_weight"] * terms["distance"]
+            + cfg["reward_lock_weight"] * terms["lock"]
+            + cfg["reward_pressure_rate_weight"] * terms["pressure_rate"]
+        )
+        return sim.stopped.copy()
+
+    # -- read-outs ---------------------------------------------------------------
+    def observations(self) -> np.ndarray:
+        """float32 array (n, 5) in ``OBSERVATION_NAMES`` order, clipped to the bounds."""
+        sim = self.sim
+        scale = self.config["v_scale"]
+        obs = np.empty((self.n, 5), dtype=np.float32)
+        obs[:, 0] = sim.vehicle.r * sim.omega_measured / scale
+        obs[:, 1] = sim.mu_hat
+        obs[:, 2] = sim.v_hat / scale
+        obs[:, 3] = sim.slip_hat
+        obs[:, 4] = sim.pressure / self.config["p_max"]
+        np.clip(obs, OBS_LOW, OBS_HIGH, out=obs)
+        return obs
+
+    def info(self, i: int) -> dict:
+        """The ``info`` dict of car ``i`` (true state, estimates and reward terms)."""
+        sim = self.sim
+        p, o = sim.plant[i], sim.obs[i]
+        v = float(p[0])
+        r = sim.vehicle.r
+        return {
+            "v": v,
+            "omega": float(p[1]),
+            "slip": (v - r * float(p[1])) / v,
+            "mu": float(p[5]),
+            "mu_hat": float(o[4]),
+            "v_hat": float(o[1]),
+            "omega_hat": float(o[0]),
+            "omega_measured": float(o[6]),
+            "slip_hat": float(sim.slip_hat[i]),
+            "e_y": float(o[5]),
+            "distance": float(p[3]),
+            "time": float(p[4]),
+            "theta": float(sim.theta[i]),
+            "pressure": float(p[6]),
+            "locked": bool((v - r * float(p[1])) / v > self.config["lock_slip"]),
+            "reward_terms": {k: float(self.reward_terms[k][i]) for k in REWARD_TERMS},
+        }
+
+    def infos(self) -> dict:
+        """Vector-env ``info``: each key of :meth:`info` as an array of shape (n,), and
+        ``reward_terms`` as a dict of such arrays."""
+        sim = self.sim
+        v = sim.v.copy()
+        slip = sim.slip
+        return {
+            "v": v,
+            "omega": sim.omega.copy(),
+            "slip": slip,
+            "mu": sim.mu.copy(),
+            "mu_hat": sim.mu_hat.copy(),
+            "v_hat": sim.v_hat.copy(),
+            "omega_hat": sim.omega_hat.copy(),
+            "omega_measured": sim.omega_measured.copy(),
+            "slip_hat": sim.slip_hat,
+            "e_y": sim.e_y.copy(),
+            "distance": sim.distance.copy(),
+            "time": sim.time.copy(),
+            "theta": sim.theta.copy(),
+            "pressure": sim.pressure.copy(),
+            "locked": slip > self.config["lock_slip"],
+            "reward_terms": {k: self.reward_terms[k].copy() for k in REWARD_TERMS},
+        }

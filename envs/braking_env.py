@@ -1,0 +1,157 @@
+"""``QuarterCarBraking-v0``: anti-lock braking of a quarter-car, with the friction and the
+vehicle speed estimated by a sliding-mode observer from the wheel speed alone."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .batch import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES, BrakingBatch
+from .config import resolve_config
+
+
+class QuarterCarBrakingEnv(gym.Env):
+    """Brake a quarter-car to a stop as short as possible without locking the wheel.
+
+    ## Description
+    A quarter-vehicle braking plant (wheel and vehicle, MODEL.md section 2) on a road of
+    friction parameter ``theta`` (1 dry, 2.5 wet, 4 icy) under a chosen tyre/road model.
+    The agent commands the brake pressure every ``control_dt``; the physics runs in
+    ``physics_dt`` sub-steps in a compiled core. As in a real car only the wheel speed is
+    measured: the sliding-mode observer of Patel, Edwards and Spurgeon (2007) runs inside
+    the core and its estimates ``mu_hat`` and ``v_hat`` are what the agent sees of the
+    road and of the vehicle speed.
+
+    ## Action Space
+    ``Box(-1, 1, (1,), float32)``: the commanded pressure ``(a + 1)/2 * p_max`` [psi].
+    Actions outside [-1, 1] are clipped; NaN or infinite actions raise ``ValueError``.
+
+    ## Observation Space
+    ``Box(float32, (5,))``, entries clipped to the bounds; names in
+    ``env.unwrapped.observation_names``:
+
+    | index | name        | meaning                                             | unit | bounds   |
+    |-------|-------------|-----------------------------------------------------|------|----------|
+    | 0     | wheel_speed | measured ``r*omega / v_scale``                      | -    | [0, 2]   |
+    | 1     | mu_hat      | observer's friction estimate                        | -    | [-3, 3]  |
+    | 2     | v_hat       | observer's vehicle speed ``/ v_scale``              | -    | [-1, 2]  |
+    | 3     | slip_hat    | estimated slip ``(v_hat - r*omega_m)/v_hat``        | -    | [-1, 1]  |
+    | 4     | pressure    | applied pressure ``/ p_max``                        | -    | [0, 1]   |
+
+    Nothing the car could not know is in it: no true speed, friction or theta.
+
+    ## Rewards
+    ``reward = reward_distance_weight * distance + reward_lock_weight * lock
+    + reward_pressure_rate_weight * pressure_rate`` with the terms (``info["reward_terms"]``)
+
+    * ``distance = -(metres travelled this step) / (v0^2/(2 g))``: dense; its episode sum
+      is minus the stopping distance in units of the ideal mu = 1 stop, so the return is
+      highest for the shortest stop;
+    * ``lock = -(control_dt if slip > lock_slip else 0)``: seconds spent locked (a locked
+      wheel cannot steer); with weight 1 a locked stop costs several times what locking
+      could gain in distance;
+    * ``pressure_rate = -|change of applied pressure| / p_max`` (weight 0 by default).
+
+    ## Starting State
+    Free rolling (``omega = v0/r``, bristle state 0, no pressure) at ``v0`` (a number or
+    sampled uniformly from a ``(low, high)`` range), road ``theta`` sampled likewise. The
+    observer starts at ``omega_hat = omega + omega_hat0_offset`` and
+    ``v_hat = r*omega + v_hat0_offset`` (0 and 0: the free-rolling initialisation).
+
+    ## Episode End
+    * Termination: the vehicle reaches ``v_stop`` (0.5 m/s; slip is undefined at rest).
+    * Truncation: the registered time limit, 6000 steps (30 s at 5 ms), longer than the
+      slowest stop in the default range (a locked wheel on theta = 5 from 40 m/s).
+
+    ## Arguments
+    ``gymnasium.make("QuarterCarBraking-v0", render_mode=None, **config)``; every key of
+    :func:`envs.config.default_config` may be given, and again per episode in
+    ``reset(options={...})`` (for that episode only):
+
+    | key | default | meaning |
+    |-----|---------|---------|
+    | friction_model | "lugre_pseudo_static" | built-in name or FrictionModel instance |
+    | theta | (1.0, 4.0) | number, (low, high), or [(distance_m, theta), ...] profile |
+    | v0 | (25.0, 40.0) | [m/s] number or (low, high) |
+    | control_dt, physics_dt | 0.005, 0.0005 | [s] agent period, physics sub-step |
+    | v_stop | 0.5 | [m/s] stopping speed |
+    | p_max | 8000 | [psi] pressure at action +1 (locks every model for theta >= 0.5) |
+    | actuator_tau | 0.0 | [s] first-order brake lag |
+    | omega_noise | 0.0 | wheel-speed noise std, fraction of abs(omega) |
+    | observer | {} | ObserverParams overrides (alpha, K, delta, tau_eq, tau_mu) |
+    | v_hat0_offset, omega_hat0_offset | 0.0, 0.0 | observer's initial errors |
+    | lock_slip | 0.5 | slip above which the wheel counts as locked |
+    | reward_*_weight | 1, 1, 0 | distance, lock, pressure_rate weights |
+    | v_scale | 40.0 | [m/s] speed scale of the observation |
+
+    The resolved config is ``env.unwrapped.config``. Invalid values raise ``ValueError``
+    naming the key, the value and what is allowed.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, **config) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self._base_config = resolve_config(config)
+        self.config = self._base_config
+        self._batch = BrakingBatch(self.config, 1)
+        self.observation_names = OBSERVATION_NAMES
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self._action = np.zeros((1, 1))
+        self._renderer = None
+        if render_mode is not None:
+            from .render import EpisodeRenderer
+
+            self._renderer = EpisodeRenderer(self.config["lock_slip"], self.config["p_max"])
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.config = BrakingBatch.resolve(options, self._base_config)
+        self._batch.reconfigure(self.config)
+        self._batch.reset_car(0, self.np_random)
+        info = self._batch.info(0)
+        if self._renderer is not None:
+            self._renderer.reset()
+            self._renderer.record(info, 0.0)
+        return self._batch.observations()[0], info
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (1,) or not np.isfinite(a[0]):
+            raise ValueError(f"action must be one finite number in [-1, 1], got {action!r}")
+        self._action[0, 0] = a[0]
+        terminated = bool(self._batch.step(self._action)[0])
+        info = self._batch.info(0)
+        if self._renderer is not None:
+            self._renderer.record(info, self.config["control_dt"])
+            if self.render_mode == "human":
+                self._renderer.show()
+        return self._batch.observations()[0], float(self._batch.reward[0]), terminated, False, info
+
+    def render(self):
+        if self._renderer is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode=...")
+            return None
+        if self.render_mode == "rgb_array":
+            return self._renderer.frame()
+        self._renderer.show()
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+
+    @property
+    def simulator(self):
+        """The underlying :class:`envs.simulator.Simulator` (one car)."""
+        return self._batch.sim

@@ -1,0 +1,151 @@
+"""The environment's configuration: one validated default, overridable at ``make`` time
+and per episode through ``reset(options=...)`` (highway-env style, but strict: an unknown
+or misspelt key is an error).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from observer.params import OBSERVER_FIELDS, ObserverParams
+
+from .friction.base import FrictionModel
+from .friction.registry import FRICTION_MODELS, resolve_friction_model
+from .road import RoadProfile, parse_theta
+from .simulator import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT, DEFAULT_V_STOP
+
+MAX_EPISODE_TIME = 30.0  # [s] registered time limit: covers a 40 m/s stop at theta = 5
+
+
+def default_config() -> dict[str, Any]:
+    """The default configuration of ``QuarterCarBraking-v0`` (a fresh dict)."""
+    return {
+        "friction_model": "lugre_pseudo_static",  # name or FrictionModel instance
+        "theta": (1.0, 4.0),  # number, (low, high) sampled per episode, or road profile
+        "v0": (25.0, 40.0),  # [m/s] number or (low, high); the wheel starts free rolling
+        "control_dt": DEFAULT_CONTROL_DT,  # [s] agent period
+        "physics_dt": DEFAULT_PHYSICS_DT,  # [s] physics sub-step
+        "v_stop": DEFAULT_V_STOP,  # [m/s] the episode terminates there
+        "p_max": 8000.0,  # [psi] pressure at action +1; locks every model for theta >= 0.5
+        "actuator_tau": 0.0,  # [s] first-order brake lag (0: applied at once)
+        "omega_noise": 0.0,  # wheel-speed noise std as a fraction of |omega|
+        "observer": {},  # ObserverParams overrides: alpha, K, delta, tau_eq, tau_mu
+        "v_hat0_offset": 0.0,  # [m/s] observer's initial speed error (paper: +10)
+        "omega_hat0_offset": 0.0,  # [rad/s] observer's initial wheel-speed error (paper: +31)
+        "lock_slip": 0.5,  # slip above which the wheel counts as locked
+        "reward_distance_weight": 1.0,  # weight of -(distance this step)/(v0^2/(2g))
+        "reward_lock_weight": 1.0,  # weight of -(seconds this step with slip > lock_slip)
+        "reward_pressure_rate_weight": 0.0,  # weight of -|change of pressure|/p_max
+        "v_scale": 40.0,  # [m/s] speed scale of the observation
+    }
+
+
+_POSITIVE = ("control_dt", "physics_dt", "v_stop", "p_max", "v_scale")
+_NONNEGATIVE = (
+    "actuator_tau", "omega_noise", "reward_distance_weight", "reward_lock_weight",
+    "reward_pressure_rate_weight",
+)
+_FINITE = ("v_hat0_offset", "omega_hat0_offset")
+
+
+def _number(key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"config key {key!r} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"config key {key!r} must be finite, got {value!r}")
+    return value
+
+
+def _speed(key: str, value, v_stop: float):
+    if isinstance(value, (tuple, list)):
+        if len(value) != 2:
+            raise ValueError(f"config key {key!r} range must be (low, high), got {value!r}")
+        low, high = (_number(key, x) for x in value)
+        if not v_stop < low <= high:
+            raise ValueError(
+                f"config key {key!r} range must satisfy v_stop ({v_stop}) < low <= high, "
+                f"got {value!r}"
+            )
+        return (low, high)
+    v = _number(key, value)
+    if v <= v_stop:
+        raise ValueError(f"config key {key!r} must exceed v_stop ({v_stop} m/s), got {value!r}")
+    return v
+
+
+def resolve_config(overrides: dict | None = None, base: dict | None = None) -> dict[str, Any]:
+    """``base`` (default: :func:`default_config`) updated with ``overrides``, validated.
+
+    Returns a new dict whose ``friction_model`` is a :class:`FrictionModel` instance,
+    ``theta`` a float, ``(low, high)`` or :class:`RoadProfile`, ``v0`` a float or range,
+    and ``observer`` an :class:`ObserverParams`. Every invalid entry raises ``ValueError``
+    (``TypeError`` for a wrong kind of object) naming the key, the value and what is
+    allowed."""
+    config = dict(default_config() if base is None else base)
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - set(default_config()))
+    if unknown:
+        raise ValueError(f"unknown config key(s) {unknown}; valid keys: {sorted(default_config())}")
+    config.update(overrides)
+    for key in _POSITIVE:
+        config[key] = _number(key, config[key])
+        if config[key] <= 0:
+            raise ValueError(f"config key {key!r} must be > 0, got {config[key]!r}")
+    for key in _NONNEGATIVE:
+        config[key] = _number(key, config[key])
+        if config[key] < 0:
+            raise ValueError(f"config key {key!r} must be >= 0, got {config[key]!r}")
+    for key in _FINITE:
+        config[key] = _number(key, config[key])
+    lock_slip = _number("lock_slip", config["lock_slip"])
+    if not 0 < lock_slip <= 1:
+        raise ValueError(f"config key 'lock_slip' must be in (0, 1], got {lock_slip!r}")
+    config["lock_slip"] = lock_slip
+    n_sub = round(config["control_dt"] / config["physics_dt"])
+    if n_sub < 1 or abs(n_sub * config["physics_dt"] - config["control_dt"]) > 1e-9:
+        raise ValueError(
+            f"config key 'control_dt' ({config['control_dt']}) must be a whole multiple of "
+            f"'physics_dt' ({config['physics_dt']})"
+        )
+    model = config["friction_model"]
+    if isinstance(model, str) and model not in FRICTION_MODELS:
+        raise ValueError(
+            f"config key 'friction_model' must be one of {sorted(FRICTION_MODELS)} or a "
+            f"FrictionModel instance, got {model!r}"
+        )
+    if not isinstance(model, (str, FrictionModel)):
+        raise TypeError(
+            f"config key 'friction_model' must be a registered name or a FrictionModel "
+            f"instance, got {model!r}"
+        )
+    config["friction_model"] = resolve_friction_model(model)
+    config["theta"] = parse_theta(config["theta"])
+    config["v0"] = _speed("v0", config["v0"], config["v_stop"])
+    observer = config["observer"]
+    if isinstance(observer, ObserverParams):
+        pass
+    elif isinstance(observer, dict):
+        bad = sorted(set(observer) - set(OBSERVER_FIELDS))
+        if bad:
+            raise ValueError(
+                f"config key 'observer' has unknown entries {bad}; valid: {list(OBSERVER_FIELDS)}"
+            )
+        try:
+            observer = ObserverParams(**observer)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"config key 'observer': {err}") from None
+    else:
+        raise TypeError(f"config key 'observer' must be a dict or ObserverParams, got {observer!r}")
+    config["observer"] = observer
+    return config
+
+
+def theta_range(theta) -> tuple[float, float]:
+    """The smallest and largest theta that ``theta`` (resolved) can give."""
+    if isinstance(theta, RoadProfile):
+        return float(theta.thetas.min()), float(theta.thetas.max())
+    if isinstance(theta, tuple):
+        return theta
+    return theta, theta

@@ -1,0 +1,76 @@
+"""Road surfaces: a fixed theta, a range sampled at each reset, or a profile over distance.
+
+``theta`` is the road parameter of the friction models (1 dry, 2.5 wet, 4 icy).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RoadProfile:
+    """Piecewise-constant theta over the distance travelled since the brake onset.
+
+    ``pieces = ((0.0, 1.0), (30.0, 4.0))``: dry for the first 30 m, icy after. The first
+    piece starts at 0 m; starts increase strictly; every theta is finite and > 0.
+    """
+
+    pieces: tuple[tuple[float, float], ...]
+
+    def __post_init__(self) -> None:
+        pieces = tuple((float(d), float(t)) for d, t in self.pieces)
+        object.__setattr__(self, "pieces", pieces)
+        if not pieces:
+            raise ValueError("theta profile must have at least one (distance_m, theta) piece")
+        starts = [d for d, _ in pieces]
+        if starts[0] != 0.0:
+            raise ValueError(f"theta profile must start at distance 0 m, got {starts[0]!r}")
+        if any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
+            raise ValueError(f"theta profile distances must increase strictly, got {starts}")
+        for d, t in pieces:
+            if not (math.isfinite(d) and math.isfinite(t)) or t <= 0:
+                raise ValueError(f"theta profile piece ({d!r}, {t!r}): theta must be finite > 0")
+
+    @property
+    def starts(self) -> np.ndarray:
+        return np.array([d for d, _ in self.pieces])
+
+    @property
+    def thetas(self) -> np.ndarray:
+        return np.array([t for _, t in self.pieces])
+
+    def theta_at(self, distance: float) -> float:
+        """theta of the piece that contains ``distance`` [m]."""
+        i = int(np.searchsorted(self.starts, distance, side="right")) - 1
+        return self.pieces[max(i, 0)][1]
+
+
+def parse_theta(value, key: str = "theta"):
+    """A float, a ``(low, high)`` range (tuple of 2 numbers), or a :class:`RoadProfile`
+    (also from a sequence of ``(distance_m, theta)`` pairs). Raises naming ``key``."""
+    if isinstance(value, RoadProfile):
+        return value
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        v = float(value)
+        if not math.isfinite(v) or v <= 0:
+            raise ValueError(f"{key} must be > 0 (1 dry, 2.5 wet, 4 icy), got {value!r}")
+        return v
+    if isinstance(value, (tuple, list)) and len(value) > 0:
+        if all(isinstance(p, (tuple, list)) and len(p) == 2 for p in value):
+            try:
+                return RoadProfile(tuple(tuple(p) for p in value))
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"{key}: {err}") from None
+        if len(value) == 2 and all(isinstance(x, (int, float)) for x in value):
+            low, high = float(value[0]), float(value[1])
+            if not (math.isfinite(low) and math.isfinite(high)) or not 0 < low <= high:
+                raise ValueError(f"{key} range must satisfy 0 < low <= high, got {value!r}")
+            return (low, high)
+    raise ValueError(
+        f"{key} must be a number > 0, a (low, high) range or a sequence of "
+        f"(distance_m, theta) pieces, got {value!r}"
+    )

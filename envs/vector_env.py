@@ -1,0 +1,116 @@
+"""The native vector version of ``QuarterCarBraking-v0``: N cars in one compiled call."""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .batch import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES, BrakingBatch
+from .config import resolve_config
+
+
+def sub_env_seeds(seed, n: int) -> list:
+    """Per-sub-env seeds: ``S + i`` for an int ``S``, the list itself, or ``None``s."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, (int, np.integer)):
+        return [int(seed) + i for i in range(n)]
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise ValueError(f"seed must be an int or a list of {n} seeds, got {seed!r}")
+    return seeds
+
+
+class QuarterCarBrakingVectorEnv(VectorEnv):
+    """``gymnasium.make_vec("QuarterCarBraking-v0", num_envs=N, **config)``.
+
+    All N cars share one config (the keys of :func:`envs.config.default_config`) and are
+    stepped by one call of the compiled core. Sub-env ``i`` draws its roads, speeds and
+    noise from its own generator: seeded with ``S`` the vector env reproduces, car by
+    car, single envs seeded ``S + i``.
+
+    Autoreset mode: ``AutoresetMode.NEXT_STEP`` (Gymnasium's default). The step that ends
+    a sub-env's episode returns its last observation with ``terminated`` or ``truncated``
+    set; its next ``step`` ignores the action, resets it and returns the first
+    observation of the new episode with reward 0 and both flags False.
+
+    ``info`` holds every key of the single env's info as an array of shape (N,) (with
+    Gymnasium's ``_key`` masks), ``reward_terms`` as a dict of arrays. ``reset(options=)``
+    overrides the config for the episodes it starts (all sub-envs); autoresets use the
+    config given at construction. Rendering is not supported (use the single env).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
+                 render_mode: str | None = None, **config) -> None:
+        if render_mode is not None:
+            raise ValueError("the vector env does not render; use QuarterCarBraking-v0")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or (
+            num_envs < 1
+        ):
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if max_episode_steps is not None and max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = max_episode_steps
+        self._base_config = resolve_config(config)
+        self.config = self._base_config
+        self._batch = BrakingBatch(self.config, self.num_envs)
+        self.observation_names = OBSERVATION_NAMES
+        self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._rngs = [None] * self.num_envs
+        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._actions = np.zeros((self.num_envs, 1))
+
+    def reset(self, *, seed=None, options: dict | None = None):
+        super().reset(seed=seed if isinstance(seed, (int, type(None))) else None)
+        for i, s in enumerate(sub_env_seeds(seed, self.num_envs)):
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(s)
+        self.config = BrakingBatch.resolve(options, self._base_config)
+        self._batch.reconfigure(self.config)
+        for i in range(self.num_envs):
+            self._batch.reset_car(i, self._rngs[i])
+        self._elapsed[:] = 0
+        self._autoreset[:] = False
+        return self._batch.observations(), self._with_masks(self._batch.infos())
+
+    def step(self, actions):
+        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
+        if a.shape[1] != 1 or not np.all(np.isfinite(a)):
+            raise ValueError(
+                f"actions must be finite, of shape ({self.num_envs}, 1), got {actions!r}"
+            )
+        self._actions[:] = a
+        resetting = np.flatnonzero(self._autoreset)
+        batch = self._batch
+        if resetting.size:  # these cars restart: freeze them through this call
+            self.config = self._base_config
+            batch.reconfigure(self.config)
+            batch.sim.plant[resetting, 0] = batch.sim.v_stop  # the core skips them
+        terminated = batch.step(self._actions, resetting)
+        self._elapsed += 1
+        for i in resetting:
+            batch.reset_car(int(i), self._rngs[i])
+            self._elapsed[i] = 0
+        rewards = batch.reward.copy()
+        rewards[resetting] = 0.0
+        terminated[resetting] = False
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        if self.max_episode_steps is not None:
+            truncated = self._elapsed >= self.max_episode_steps
+        self._autoreset = terminated | truncated
+        return batch.observations(), rewards, terminated, truncated, self._with_masks(batch.infos())
+
+    def _with_masks(self, info: dict) -> dict:
+        masks = {f"_{k}": np.ones(self.num_envs, dtype=bool) for k in info}
+        info.update(masks)
+        return info

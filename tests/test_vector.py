@@ -1,0 +1,126 @@
+"""The native vector env and the SB3 adapter against single envs."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+from agents import make_sb3_vec_env
+from envs import ENV_ID, MAX_EPISODE_STEPS
+from envs.vector_env import QuarterCarBrakingVectorEnv
+
+SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), omega_noise=0.03)  # many episodes, noisy
+
+
+def _single_env_runs(n, seed, actions, **config):
+    """Each single env i seeded seed + i, reset by hand after its episode ends, as the
+    NEXT_STEP autoreset does: returns per-step obs, rewards, terminated, truncated."""
+    out = []
+    for i in range(n):
+        env = gym.make(ENV_ID, **config)
+        obs, _ = env.reset(seed=seed + i)
+        rows, done = [], False
+        for a in actions[:, i]:
+            if done:
+                obs, _ = env.reset()
+                rows.append((obs, 0.0, False, False))
+                done = False
+                continue
+            obs, r, te, tr, _ = env.step(a)
+            rows.append((obs, r, te, tr))
+            done = te or tr
+        out.append(rows)
+    return out
+
+
+def test_make_vec_uses_the_native_vector_env():
+    venv = gym.make_vec(ENV_ID, num_envs=4)
+    assert isinstance(venv, QuarterCarBrakingVectorEnv)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    assert venv.max_episode_steps == MAX_EPISODE_STEPS
+    obs, info = venv.reset(seed=0)
+    assert obs.shape == (4, 5) and venv.observation_space.contains(obs)
+    assert info["v"].shape == (4,) and info["_v"].all()
+
+
+def test_sub_env_i_reproduces_single_env_seeded_s_plus_i():
+    n, seed, steps = 3, 11, 1500
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
+    venv = gym.make_vec(ENV_ID, num_envs=n, **SHORT)
+    obs, _ = venv.reset(seed=seed)
+    singles = _single_env_runs(n, seed, actions, **SHORT)
+    n_done = 0
+    for k in range(steps):
+        obs, rew, te, tr, _ = venv.step(actions[k])
+        n_done += int(te.sum())
+        for i in range(n):
+            s_obs, s_r, s_te, s_tr = singles[i][k]
+            np.testing.assert_array_equal(obs[i], s_obs)
+            assert rew[i] == s_r and te[i] == s_te and tr[i] == s_tr
+    assert n_done >= 4  # several autoresets were exercised
+
+
+def test_vector_truncation_and_action_errors():
+    venv = QuarterCarBrakingVectorEnv(num_envs=2, max_episode_steps=5, v0=30.0)
+    venv.reset(seed=0)
+    for _ in range(4):
+        _, _, te, tr, _ = venv.step(np.full((2, 1), -1.0))
+        assert not tr.any()
+    _, _, te, tr, _ = venv.step(np.full((2, 1), -1.0))
+    assert tr.all() and not te.any()
+    obs, rew, te, tr, info = venv.step(np.full((2, 1), -1.0))  # NEXT_STEP reset
+    assert not (te.any() or tr.any()) and np.all(rew == 0.0) and np.all(info["time"] == 0.0)
+    with pytest.raises(ValueError, match="actions must be finite"):
+        venv.step(np.full((2, 1), np.nan))
+    with pytest.raises(ValueError, match="num_envs must be an integer >= 1"):
+        QuarterCarBrakingVectorEnv(num_envs=0)
+
+
+def test_sb3_adapter_equals_dummy_vec_env_step_for_step():
+    n, seed = 3, 5
+    ours = make_sb3_vec_env(n, seed=seed, **SHORT)
+    dummy = DummyVecEnv([lambda: gym.make(ENV_ID, **SHORT) for _ in range(n)])
+    dummy.seed(seed)
+    np.testing.assert_array_equal(ours.reset(), dummy.reset())
+    for a, b in zip(ours.reset_infos, dummy.reset_infos, strict=True):
+        assert a == b
+    rng = np.random.default_rng(1)
+    n_done = 0
+    for _ in range(1500):
+        act = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        o1, r1, d1, i1 = ours.step(act)
+        o2, r2, d2, i2 = dummy.step(act)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        n_done += int(d1.sum())
+        for a, b in zip(i1, i2, strict=True):
+            assert a.keys() == b.keys()
+            for key in b:
+                if isinstance(b[key], np.ndarray):
+                    np.testing.assert_array_equal(a[key], b[key])
+                else:
+                    assert a[key] == b[key], key
+    assert n_done >= 4
+
+
+def test_sb3_adapter_truncation_flag():
+    ours = make_sb3_vec_env(2, seed=0, max_episode_steps=3, v0=30.0)
+    ours.reset()
+    for _ in range(2):
+        _, _, dones, _ = ours.step(np.zeros((2, 1)))
+        assert not dones.any()
+    obs, _, dones, infos = ours.step(np.zeros((2, 1)))
+    assert dones.all() and all(i["TimeLimit.truncated"] for i in infos)
+    assert all("terminal_observation" in i for i in infos)
+    assert not np.array_equal(obs[0], infos[0]["terminal_observation"])
+
+
+def test_vec_monitor_and_evaluate_policy_work_on_the_adapter():
+    venv = VecMonitor(make_sb3_vec_env(4, seed=0, full_info=False, v0=(5.0, 8.0)))
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(256)
+    mean, std = evaluate_policy(model, venv, n_eval_episodes=4)
+    assert np.isfinite(mean) and mean < 0
