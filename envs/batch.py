@@ -45,6 +45,7 @@ class BrakingBatch:
         self.d_ref = np.ones(n)  # [m] v0^2/(2g): scale of the distance reward
         self.reward_terms = {k: np.zeros(n) for k in REWARD_TERMS}
         self.reward = np.zeros(n)
+        self._cmd = np.zeros(n)
 
     # -- configuration -----------------------------------------------------------
     def reconfigure(self, config: dict) -> None:
@@ -128,28 +129,76 @@ class BrakingBatch:
         np.clip(obs, OBS_LOW, OBS_HIGH, out=obs)
         return obs
 
+    def step_one(self, action: float):
+        """:meth:`step` for a batch of one car with Python floats (the single env's hot
+        path: numpy calls on one-element arrays cost more than the physics). Returns
+        ``(observation, reward, terminated, info)``; same arithmetic as the batch path."""
+        cfg = self.config
+        sim = self.sim
+        plant = sim.plant
+        x0, p0 = plant[0, 3], plant[0, 6]
+        theta = cfg["theta"]
+        if isinstance(theta, RoadProfile):
+            sim.theta[0] = theta.theta_at(x0)
+        noise = None
+        if cfg["omega_noise"] > 0:
+            noise = self.rngs[0].standard_normal((1, sim.n_sub))
+        self._cmd[0] = (min(max(action, -1.0), 1.0) + 1.0) * (0.5 * cfg["p_max"])
+        sim.advance(self._cmd, noise)
+        info = self.info(0)
+        terms = info["reward_terms"]
+        terms["distance"] = -(info["distance"] - x0) / self.d_ref[0]
+        terms["lock"] = -cfg["control_dt"] if info["slip"] > cfg["lock_slip"] else -0.0
+        terms["pressure_rate"] = -abs(info["pressure"] - p0) / cfg["p_max"]
+        reward = (
+            cfg["reward_distance_weight"] * terms["distance"]
+            + cfg["reward_lock_weight"] * terms["lock"]
+            + cfg["reward_pressure_rate_weight"] * terms["pressure_rate"]
+        )
+        for k in REWARD_TERMS:
+            self.reward_terms[k][0] = terms[k]
+        self.reward[0] = reward
+        return self._observation_one(info), reward, info["v"] <= sim.v_stop, info
+
+    def _observation_one(self, info: dict) -> np.ndarray:
+        scale = self.config["v_scale"]
+        values = (
+            self.sim.vehicle.r * info["omega_measured"] / scale,
+            info["mu_hat"],
+            info["v_hat"] / scale,
+            info["slip_hat"],
+            info["pressure"] / self.config["p_max"],
+        )
+        return np.clip(np.array(values, dtype=np.float32), OBS_LOW, OBS_HIGH)
+
+    def observation(self, i: int) -> np.ndarray:
+        """Car ``i``'s observation (float32, shape (5,))."""
+        return self._observation_one(self.info(i))
+
     def info(self, i: int) -> dict:
         """The ``info`` dict of car ``i`` (true state, estimates and reward terms)."""
         sim = self.sim
-        p, o = sim.plant[i], sim.obs[i]
-        v = float(p[0])
+        v, omega, _, x, t, mu, pb = sim.plant[i].tolist()
+        omega_hat, v_hat, _, _, mu_hat, e_y, omega_m = sim.obs[i].tolist()
         r = sim.vehicle.r
+        slip = (v - r * omega) / v
+        v_hat_pos = max(v_hat, 1e-3)
         return {
             "v": v,
-            "omega": float(p[1]),
-            "slip": (v - r * float(p[1])) / v,
-            "mu": float(p[5]),
-            "mu_hat": float(o[4]),
-            "v_hat": float(o[1]),
-            "omega_hat": float(o[0]),
-            "omega_measured": float(o[6]),
-            "slip_hat": float(sim.slip_hat[i]),
-            "e_y": float(o[5]),
-            "distance": float(p[3]),
-            "time": float(p[4]),
+            "omega": omega,
+            "slip": slip,
+            "mu": mu,
+            "mu_hat": mu_hat,
+            "v_hat": v_hat,
+            "omega_hat": omega_hat,
+            "omega_measured": omega_m,
+            "slip_hat": (v_hat_pos - r * omega_m) / v_hat_pos,
+            "e_y": e_y,
+            "distance": x,
+            "time": t,
             "theta": float(sim.theta[i]),
-            "pressure": float(p[6]),
-            "locked": bool((v - r * float(p[1])) / v > self.config["lock_slip"]),
+            "pressure": pb,
+            "locked": slip > self.config["lock_slip"],
             "reward_terms": {k: float(self.reward_terms[k][i]) for k in REWARD_TERMS},
         }
 

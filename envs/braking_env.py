@@ -3,6 +3,8 @@ vehicle speed estimated by a sliding-mode observer from the wheel speed alone.""
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -107,7 +109,6 @@ class QuarterCarBrakingEnv(gym.Env):
         self.observation_names = OBSERVATION_NAMES
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
-        self._action = np.zeros((1, 1))
         self._renderer = None
         if render_mode is not None:
             from .render import EpisodeRenderer
@@ -123,20 +124,21 @@ class QuarterCarBrakingEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.reset()
             self._renderer.record(info, 0.0)
-        return self._batch.observations()[0], info
+        return self._batch.observation(0), info
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (1,) or not np.isfinite(a[0]):
+        try:
+            a = float(action[0]) if len(action) == 1 else math.nan
+        except TypeError:
+            a = float(action) if np.ndim(action) == 0 else math.nan
+        if not math.isfinite(a):
             raise ValueError(f"action must be one finite number in [-1, 1], got {action!r}")
-        self._action[0, 0] = a[0]
-        terminated = bool(self._batch.step(self._action)[0])
-        info = self._batch.info(0)
+        obs, reward, terminated, info = self._batch.step_one(a)
         if self._renderer is not None:
             self._renderer.record(info, self.config["control_dt"])
             if self.render_mode == "human":
                 self._renderer.show()
-        return self._batch.observations()[0], float(self._batch.reward[0]), terminated, False, info
+        return obs, reward, terminated, False, info
 
     def render(self):
         if self._renderer is None:
