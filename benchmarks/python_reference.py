@@ -7,20 +7,31 @@ Python ``py_func``), lock clamp and the observer's implicit update; no batching.
 from __future__ import annotations
 
 import math
+import types
 
-from envs.friction.lugre import lugre_dynamic_terms, pseudo_static_terms
+from envs.friction import lugre
 from envs.friction.parameter_based import parameter_based_terms
 
+
+def _pure(dispatcher, **compiled_callees):
+    """The Python source of a numba function, with its compiled callees replaced by their
+    Python versions (so that no call goes through numba's dispatcher)."""
+    f = dispatcher.py_func
+    names = {k: v.py_func for k, v in compiled_callees.items()}
+    return types.FunctionType(f.__code__, {**f.__globals__, **names}, f.__name__)
+
+
 _GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+_DYNAMIC = _pure(lugre.lugre_dynamic_terms, stribeck=lugre.stribeck)
 _TERMS = {
-    "lugre_pseudo_static": pseudo_static_terms.py_func,
+    "lugre_pseudo_static": _pure(lugre.pseudo_static_terms, stribeck=lugre.stribeck),
     "parameter_based": parameter_based_terms.py_func,
 }
 
 
 def _friction(name, p, vr, v, z, theta):
     if name == "lugre_dynamic":
-        return lugre_dynamic_terms.py_func(vr, v, z, theta, p, True)
+        return _DYNAMIC(vr, v, z, theta, p, True)
     s = vr / max(v, 1e-3)
     sign = -1.0 if s < 0 else 1.0
     mu, slope = _TERMS[name](min(abs(s), 1.0), v, theta, p, True)
