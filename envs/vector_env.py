@@ -110,6 +110,11 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self._autoreset = terminated | truncated
         return batch.observations(), rewards, terminated, truncated, self._with_masks(batch.infos())
 
+    @property
+    def simulator(self):
+        """The underlying :class:`envs.simulator.Simulator` (all N cars)."""
+        return self._batch.sim
+
     def _with_masks(self, info: dict) -> dict:
         masks = {f"_{k}": np.ones(self.num_envs, dtype=bool) for k in info}
         info.update(masks)

@@ -1,0 +1,206 @@
+"""Classical ABS controllers with the interface of an SB3 policy.
+
+Every controller has ``predict(observation, state=None, episode_start=None,
+deterministic=True) -> (actions, state)`` and works on one observation (shape (5,)) or a
+batch (shape (N, 5)); internal memory (integrators, phases) is per row and is cleared
+where ``episode_start`` is True, or by :meth:`reset`. They are made by name with
+:func:`agents.make_controller`. A controller that needs the truth (the oracle) reads it
+from the environment it was made with, never from the observation.
+
+Observation entries (``envs.batch.OBSERVATION_NAMES``): 0 wheel speed ``r*omega/v_scale``,
+1 ``mu_hat``, 2 ``v_hat/v_scale``, 3 ``slip_hat``, 4 applied pressure ``/p_max``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from envs.params import VehicleParams
+
+OBS_WHEEL, OBS_MU_HAT, OBS_V_HAT, OBS_SLIP_HAT, OBS_PRESSURE = range(5)
+
+
+def _env_config(env) -> dict:
+    """The resolved config of a single env, a vector env or the SB3 adapter."""
+    inner = getattr(env, "unwrapped", env)
+    if hasattr(inner, "config"):
+        return inner.config
+    raise TypeError(f"cannot read the braking config of {env!r}")
+
+
+def _simulator(env):
+    inner = getattr(env, "unwrapped", env)
+    return inner.simulator
+
+
+class Controller:
+    """Base: batching, episode-start handling and the pressure-to-action map."""
+
+    def __init__(self, env) -> None:
+        config = _env_config(env)
+        self.env = env
+        self.p_max = config["p_max"]
+        self.dt = config["control_dt"]
+        self.vehicle = VehicleParams()
+        self._memory: dict[str, np.ndarray] = {}
+
+    def reset(self) -> None:
+        """Forget every row's memory (call at the start of episodes of a single env)."""
+        self._memory = {}
+
+    def _rows(self, name: str, n: int, fill: float) -> np.ndarray:
+        arr = self._memory.get(name)
+        if arr is None or arr.shape[0] != n:
+            arr = np.full(n, fill)
+            self._memory[name] = arr
+        return arr
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs2 = obs.reshape(1, -1) if single else obs
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            for arr in self._memory.values():
+                if arr.shape[0] == starts.shape[0]:
+                    arr[starts] = np.nan
+        pressure = np.clip(self.pressure(obs2), 0.0, self.p_max)
+        actions = (2.0 * pressure / self.p_max - 1.0).astype(np.float32).reshape(-1, 1)
+        return (actions[0] if single else actions), state
+
+    def pressure(self, obs: np.ndarray) -> np.ndarray:
+        """Commanded pressure [psi] for a batch of observations (N, 5)."""
+        raise NotImplementedError
+
+
+class FullPressure(Controller):
+    """Full pressure all the time: the locking stop of a driver without ABS."""
+
+    def pressure(self, obs):
+        return np.full(obs.shape[0], self.p_max)
+
+
+class SlipTracking(Controller):
+    """PI control of the estimated slip to ``target_slip`` with observer feed-forward::
+
+        P = r*mu_hat*Fn/kb + kp*e + I,   e = target_slip - slip,   dI/dt = ki*e
+
+    The feed-forward is the pressure whose torque balances the estimated friction; the
+    PI terms [psi per unit slip] correct the slip. Anti-windup: the integrator is frozen
+    while the command is saturated in the direction of ``e``, and kept within
+    ``[-p_max, p_max]``. Defaults tuned on the parameter-based model (peak slip 0.2125):
+    ``target_slip = 0.2``, ``kp = 4000``, ``ki = 40000``.
+    """
+
+    def __init__(self, env, target_slip: float = 0.2, kp: float = 4000.0,
+                 ki: float = 40000.0) -> None:
+        super().__init__(env)
+        for name, value in (("target_slip", target_slip), ("kp", kp), ("ki", ki)):
+            if not np.isfinite(value) or value < 0 or (name == "target_slip" and not 0 < value < 1):
+                raise ValueError(f"{type(self).__name__}.{name} out of range, got {value!r}")
+        self.target_slip = float(target_slip)
+        self.kp = float(kp)
+        self.ki = float(ki)
+
+    def slip(self, obs: np.ndarray) -> np.ndarray:
+        return obs[:, OBS_SLIP_HAT]
+
+    def pressure(self, obs):
+        n = obs.shape[0]
+        integ = self._rows("integral", n, 0.0)
+        integ[np.isnan(integ)] = 0.0
+        e = self.target_slip - self.slip(obs)
+        veh = self.vehicle
+        feed = veh.r * np.maximum(obs[:, OBS_MU_HAT], 0.0) * veh.Fn / veh.kb
+        raw = feed + self.kp * e + integ
+        saturated = ((raw >= self.p_max) & (e > 0)) | ((raw <= 0.0) & (e < 0))
+        integ += np.where(saturated, 0.0, self.ki * e * self.dt)
+        np.clip(integ, -self.p_max, self.p_max, out=integ)
+        return raw
+
+
+class SlipTrackingOracle(SlipTracking):
+    """:class:`SlipTracking` on the true slip, read from the env it was made with (not
+    from the observation): separates control quality from estimation quality."""
+
+    def slip(self, obs):
+        sim = _simulator(self.env)
+        slip = sim.slip
+        if slip.shape[0] != obs.shape[0]:
+            raise ValueError("the oracle must be used on the env it was made with")
+        return slip
+
+
+class RuleBasedABS(Controller):
+    """A production-style ABS cycle on wheel deceleration and slip thresholds.
+
+    Phases per car, from the measured wheel speed (low-pass filtered with
+    ``filter_tau``, then differenced over one period: the deceleration ``a_w`` [m/s^2])
+    and the estimated slip:
+
+    * release (pressure down at ``release_rate``) when ``slip > slip_high`` or
+      ``a_w < -decel_high``;
+    * build (pressure up at ``build_rate``) when ``slip < slip_low`` and
+      ``a_w > -decel_low``;
+    * otherwise a slow, pulsed build at ``slow_build_rate`` that probes towards the peak
+      until the next release (the "hold" of production systems, which step the pressure
+      up in small increments).
+
+    Rates in psi/s; defaults: slip 0.1 / 0.25, deceleration 15 / 40 m/s^2,
+    build 30000, slow build 6000, release 60000 psi/s, filter 20 ms; the first period
+    builds from 0.
+    """
+
+    def __init__(self, env, slip_low: float = 0.1, slip_high: float = 0.25,
+                 decel_low: float = 15.0, decel_high: float = 40.0,
+                 build_rate: float = 30000.0, release_rate: float = 60000.0,
+                 slow_build_rate: float = 6000.0, filter_tau: float = 0.02) -> None:
+        super().__init__(env)
+        if not np.isfinite(filter_tau) or filter_tau < 0:
+            raise ValueError(f"RuleBasedABS.filter_tau must be >= 0, got {filter_tau!r}")
+        self.filter_gain = 1.0 if filter_tau == 0 else 1.0 - np.exp(-self.dt / filter_tau)
+        self.slip_low, self.slip_high = float(slip_low), float(slip_high)
+        self.decel_low, self.decel_high = float(decel_low), float(decel_high)
+        self.build_rate, self.release_rate = float(build_rate), float(release_rate)
+        self.slow_build_rate = float(slow_build_rate)
+        if not 0 < self.slip_low < self.slip_high < 1:
+            raise ValueError("RuleBasedABS needs 0 < slip_low < slip_high < 1")
+        self.v_scale = _env_config(env)["v_scale"]
+
+    def pressure(self, obs):
+        n = obs.shape[0]
+        prev = self._rows("wheel", n, np.nan)
+        cmd = self._rows("command", n, np.nan)
+        fresh = np.isnan(prev)
+        measured = obs[:, OBS_WHEEL] * self.v_scale
+        last = np.where(fresh, measured, prev)
+        wheel = last + self.filter_gain * (measured - last)
+        decel = np.where(fresh, 0.0, (wheel - last) / self.dt)
+        cmd[np.isnan(cmd)] = 0.0
+        slip = obs[:, OBS_SLIP_HAT]
+        release = (slip > self.slip_high) | (decel < -self.decel_high)
+        build = (slip < self.slip_low) & (decel > -self.decel_low) & ~release
+        cmd += self.dt * np.where(
+            release, -self.release_rate, np.where(build, self.build_rate, self.slow_build_rate)
+        )
+        np.clip(cmd, 0.0, self.p_max, out=cmd)
+        prev[:] = wheel
+        return cmd.copy()
+
+
+CONTROLLERS = {
+    "slip_tracking": SlipTracking,
+    "slip_tracking_oracle": SlipTrackingOracle,
+    "full_pressure": FullPressure,
+    "rule_based": RuleBasedABS,
+}
+
+
+def make_controller(name: str, env, **params) -> Controller:
+    """A controller by name (``slip_tracking``, ``slip_tracking_oracle``,
+    ``full_pressure``, ``rule_based``) for ``env`` (single, vector or SB3 adapter)."""
+    try:
+        cls = CONTROLLERS[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; valid: {sorted(CONTROLLERS)}") from None
+    return cls(env, **params)

@@ -1,0 +1,115 @@
+"""Baseline controllers (issue 5): interface, physics of their stops, the truth rule."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from conftest import VEHICLE
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import VecMonitor
+
+from agents import make_sb3_vec_env
+from agents.controllers import CONTROLLERS, make_controller
+from envs import ENV_ID
+from train.evaluate import run_episode
+from train.scenarios import Scenario, ideal_distance
+
+
+def test_names_and_errors():
+    env = gym.make(ENV_ID)
+    assert set(CONTROLLERS) == {"slip_tracking", "slip_tracking_oracle", "full_pressure",
+                                "rule_based"}
+    with pytest.raises(ValueError, match="unknown controller 'pid'"):
+        make_controller("pid", env)
+    with pytest.raises(ValueError, match="target_slip out of range"):
+        make_controller("slip_tracking", env, target_slip=1.5)
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_predict_has_the_sb3_signature_on_single_and_vector_envs(name):
+    env = gym.make(ENV_ID)
+    obs, _ = env.reset(seed=0)
+    ctl = make_controller(name, env)
+    action, state = ctl.predict(obs, state=None, episode_start=None, deterministic=True)
+    assert action.shape == (1,) and action.dtype == np.float32 and state is None
+    assert env.action_space.contains(action)
+    venv = gym.make_vec(ENV_ID, num_envs=3)
+    obs, _ = venv.reset(seed=0)
+    ctl = make_controller(name, venv)
+    actions, _ = ctl.predict(obs, episode_start=np.ones(3, bool))
+    assert actions.shape == (3, 1)
+    venv.step(actions)
+
+
+def test_full_pressure_is_plus_one():
+    env = gym.make(ENV_ID)
+    obs, _ = env.reset(seed=0)
+    assert make_controller("full_pressure", env).predict(obs)[0][0] == 1.0
+
+
+@pytest.mark.parametrize("theta", [1.0, 2.5, 4.0])
+@pytest.mark.parametrize("model", ["lugre_pseudo_static", "parameter_based"])
+def test_slip_tracking_beats_full_pressure_without_locking(model, theta):
+    scenario = Scenario("t", model, theta, 25.0)
+    tracked, _ = run_episode("slip_tracking", scenario, seed=0)
+    full, _ = run_episode("full_pressure", scenario, seed=0)
+    assert tracked["stopping_distance_m"] < full["stopping_distance_m"]
+    assert tracked["locked_fraction"] < 0.01 and full["locked_fraction"] > 0.9
+
+
+@pytest.mark.parametrize("theta", [1.0, 2.5, 4.0])
+def test_oracle_is_near_the_ideal_slip_distance_on_the_parameter_based_model(theta):
+    row, _ = run_episode("slip_tracking_oracle", Scenario("t", "parameter_based", theta, 40.0),
+                         seed=0)
+    assert 1.0 < row["distance_ratio"] < 1.03
+
+
+def test_oracle_reads_the_truth_from_its_env_not_the_observation():
+    env = gym.make(ENV_ID, theta=1.0, v0=30.0, v_hat0_offset=5.0)  # slip_hat is wrong here
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        obs, *_ = env.step(np.array([-0.5], np.float32))
+    fake = obs.copy()
+    fake[3] = 0.9  # a corrupted slip estimate
+    def first_action(name, observation):  # fresh controllers: their integrators are state
+        return make_controller(name, env).predict(observation)[0]
+
+    assert first_action("slip_tracking_oracle", fake) == first_action("slip_tracking_oracle", obs)
+    assert first_action("slip_tracking", fake) != first_action("slip_tracking", obs)
+
+
+def test_rule_based_cycles_without_locking():
+    row, trace = run_episode("rule_based", Scenario("t", "parameter_based", 1.0, 30.0), seed=0)
+    assert row["locked_fraction"] < 0.01 and row["terminated"]
+    assert np.any(np.diff(trace["pressure"]) < 0) and np.any(np.diff(trace["pressure"]) > 0)
+    full, _ = run_episode("full_pressure", Scenario("t", "parameter_based", 1.0, 30.0), seed=0)
+    assert row["stopping_distance_m"] < full["stopping_distance_m"]
+
+
+def test_controllers_run_on_the_sb3_adapter_with_evaluate_policy():
+    venv = VecMonitor(make_sb3_vec_env(4, seed=0, full_info=False, v0=(10.0, 15.0), theta=1.0))
+    ctl = make_controller("slip_tracking", venv)
+    mean, _ = evaluate_policy(ctl, venv, n_eval_episodes=4)
+    oracle = make_controller("slip_tracking_oracle", venv)
+    mean_oracle, _ = evaluate_policy(oracle, venv, n_eval_episodes=4)
+    assert np.isfinite(mean) and np.isfinite(mean_oracle)
+
+
+def test_ideal_distance_closed_forms():
+    # the dynamic LuGre steady state peaks at lock: the integral of the sliding friction
+    s = Scenario("t", "lugre_dynamic", 2.0, 30.0)
+    from envs.friction import make_friction_model
+
+    model = make_friction_model("lugre_dynamic")
+    v = np.linspace(0.5, 30.0, 20001)
+    f = v / (VEHICLE.g * model.mu_steady(1.0, v, 2.0) + VEHICLE.sigma_v * VEHICLE.g * v)
+    assert ideal_distance(s) == pytest.approx(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(v)),
+                                              rel=1e-3)
+    # a profile with one theta is the constant road
+    same = Scenario("t", "parameter_based", ((0.0, 2.0), (10.0, 2.0)), 30.0)
+    assert ideal_distance(same) == pytest.approx(
+        ideal_distance(Scenario("t", "parameter_based", 2.0, 30.0)), rel=1e-5)
+    # dry then icy lies between the two constant roads
+    mixed = ideal_distance(Scenario("t", "parameter_based", ((0.0, 1.0), (20.0, 4.0)), 30.0))
+    dry = ideal_distance(Scenario("t", "parameter_based", 1.0, 30.0))
+    icy = ideal_distance(Scenario("t", "parameter_based", 4.0, 30.0))
+    assert dry < mixed < icy

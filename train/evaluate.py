@@ -1,0 +1,222 @@
+"""Evaluate ABS policies on a scenario suite: stopping distance against the ideal-slip
+distance, lock-up, and the observer's accuracy inside the closed loop.
+
+    python -m train evaluate --policy slip_tracking rule_based --suite standard --out DIR
+
+``--policy`` takes controller names (``agents.CONTROLLERS``) or paths of saved SB3 models
+(``.zip``). Writes ``DIR/results.csv`` (one row per episode, appended as episodes
+finish), ``DIR/summary.csv`` and ``DIR/summary.md`` (per policy and friction model), one
+trace figure per scenario (``DIR/traces/<scenario>.png``, every policy overlaid) and
+``DIR/distance_ratio.png``; prints the summary table.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+import envs
+from agents.controllers import CONTROLLERS, make_controller
+
+from .scenarios import Scenario, get_suite, ideal_distance
+
+RESULT_COLUMNS = (
+    "scenario", "policy", "friction_model", "theta", "v0", "omega_noise", "seed",
+    "stopping_distance_m", "stopping_time_s", "ideal_distance_m", "distance_ratio",
+    "locked_fraction", "peak_slip", "mu_hat_rmse", "mu_hat_max_err", "v_hat_rmse",
+    "v_hat_max_err", "pressure_activity", "terminated",
+)
+SB3_ALGOS = ("PPO", "SAC", "TD3")
+
+
+def load_policy(spec: str, env):
+    """A controller by name, or an SB3 model from a ``.zip`` path (PPO, SAC or TD3)."""
+    if spec in CONTROLLERS:
+        return make_controller(spec, env)
+    path = Path(spec)
+    if not path.exists():
+        raise ValueError(
+            f"policy {spec!r} is neither a controller ({sorted(CONTROLLERS)}) nor a file"
+        )
+    import stable_baselines3 as sb3
+
+    errors = []
+    for algo in SB3_ALGOS:
+        try:
+            return getattr(sb3, algo).load(path, device="cpu")
+        except Exception as err:  # noqa: BLE001 - try the next algorithm's format
+            errors.append(f"{algo}: {err}")
+    raise ValueError(f"cannot load {spec!r} as an SB3 model: {'; '.join(errors)}")
+
+
+def run_episode(policy_spec: str, scenario: Scenario, seed: int) -> tuple[dict, dict]:
+    """One episode; returns its metrics row and its traces (arrays per signal)."""
+    env = gym.make(envs.ENV_ID, **scenario.config())
+    policy = load_policy(policy_spec, env)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    obs, info = env.reset(seed=seed)
+    keys = ("time", "v", "omega", "slip", "mu", "mu_hat", "v_hat", "pressure", "theta")
+    trace = {k: [info[k]] for k in keys}
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, terminated, truncated, info = env.step(action)
+        for k in keys:
+            trace[k].append(info[k])
+    trace = {k: np.asarray(v) for k, v in trace.items()}
+    cfg = env.unwrapped.config
+    ideal = ideal_distance(scenario, cfg["v_stop"])
+    steps = trace["time"][1:]
+    mu_err = trace["mu_hat"][1:] - trace["mu"][1:]
+    v_err = trace["v_hat"][1:] - trace["v"][1:]
+    duration = max(float(steps[-1]), cfg["control_dt"])
+    row = {
+        "scenario": scenario.name,
+        "policy": Path(policy_spec).stem if policy_spec not in CONTROLLERS else policy_spec,
+        "friction_model": scenario.friction_model,
+        "theta": scenario.theta_label,
+        "v0": scenario.v0,
+        "omega_noise": scenario.omega_noise,
+        "seed": seed,
+        "stopping_distance_m": info["distance"],
+        "stopping_time_s": info["time"],
+        "ideal_distance_m": ideal,
+        "distance_ratio": info["distance"] / ideal,
+        "locked_fraction": float(np.mean(trace["slip"][1:] > cfg["lock_slip"])),
+        "peak_slip": float(np.max(trace["slip"])),
+        "mu_hat_rmse": float(np.sqrt(np.mean(mu_err**2))),
+        "mu_hat_max_err": float(np.max(np.abs(mu_err))),
+        "v_hat_rmse": float(np.sqrt(np.mean(v_err**2))),
+        "v_hat_max_err": float(np.max(np.abs(v_err))),
+        "pressure_activity": float(np.sum(np.abs(np.diff(trace["pressure"])))
+                                   / cfg["p_max"] / duration),
+        "terminated": bool(terminated),
+    }
+    return row, trace
+
+
+def summarize(rows: list[dict]) -> list[dict]:
+    """Per policy and friction model (and per policy over all): mean and worst distance
+    ratio, mean stopping distance, locked fraction, mu_hat and v_hat RMSE."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["policy"], r["friction_model"]), []).append(r)
+        groups.setdefault((r["policy"], "all"), []).append(r)
+    out = []
+    for (policy, model), rs in groups.items():
+        ratio = np.array([r["distance_ratio"] for r in rs])
+        out.append({
+            "policy": policy, "friction_model": model, "episodes": len(rs),
+            "mean_distance_m": float(np.mean([r["stopping_distance_m"] for r in rs])),
+            "mean_ratio": float(ratio.mean()), "worst_ratio": float(ratio.max()),
+            "locked_fraction": float(np.mean([r["locked_fraction"] for r in rs])),
+            "mu_hat_rmse": float(np.mean([r["mu_hat_rmse"] for r in rs])),
+            "v_hat_rmse": float(np.mean([r["v_hat_rmse"] for r in rs])),
+        })
+    out.sort(key=lambda s: (s["friction_model"] == "all", s["friction_model"], s["policy"]))
+    return out
+
+
+def markdown_table(summary: list[dict]) -> str:
+    head = ("policy", "friction_model", "episodes", "mean_distance_m", "mean_ratio",
+            "worst_ratio", "locked_fraction", "mu_hat_rmse", "v_hat_rmse")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in summary:
+        cells = [f"{s[k]:.4g}" if isinstance(s[k], float) else str(s[k]) for k in head]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _plot_scenario(path: Path, scenario: Scenario, traces: dict[str, dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    r = envs.VehicleParams().r
+    for k, (policy, tr) in enumerate(traces.items()):
+        c = f"C{k}"
+        axes[0].plot(tr["time"], tr["v"], color=c, label=f"{policy}: v")
+        axes[0].plot(tr["time"], r * tr["omega"], color=c, ls=":", label=f"{policy}: r*omega")
+        axes[1].plot(tr["time"], tr["slip"], color=c, label=policy)
+        axes[2].plot(tr["time"], tr["pressure"], color=c, label=policy)
+        axes[3].plot(tr["time"], tr["mu"], color=c, label=f"{policy}: mu")
+        axes[3].plot(tr["time"], tr["mu_hat"], color=c, ls="--", label=f"{policy}: mu_hat")
+    for ax, label in zip(axes, ("speed [m/s]", "slip [-]", "pressure [psi]", "friction [-]"),
+                         strict=True):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, ncol=2)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"{scenario.name}: theta {scenario.theta_label}, v0 {scenario.v0:g} m/s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _plot_ratios(path: Path, summary: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    models = sorted({s["friction_model"] for s in summary})
+    policies = sorted({s["policy"] for s in summary})
+    fig, ax = plt.subplots(figsize=(8, 4))
+    width = 0.8 / max(len(policies), 1)
+    for k, policy in enumerate(policies):
+        vals = [next((s["mean_ratio"] for s in summary
+                      if s["policy"] == policy and s["friction_model"] == m), np.nan)
+                for m in models]
+        ax.bar(np.arange(len(models)) + k * width, vals, width, label=policy)
+    ax.axhline(1.0, color="k", lw=1)
+    ax.set_xticks(np.arange(len(models)) + 0.4 - width / 2, models, fontsize=8)
+    ax.set_ylabel("stopping distance / ideal-slip distance")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
+             plots: bool = True) -> list[dict]:
+    """Run every policy on every scenario of ``suite``; write the files (module doc)."""
+    scenarios = get_suite(suite)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "run.json").write_text(json.dumps(
+        {"policies": policies, "suite": suite, "seed": seed, "argv": sys.argv}, indent=2))
+    rows: list[dict] = []
+    traces: dict[str, dict[str, dict]] = {s.name: {} for s in scenarios}
+    with open(out / "results.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=RESULT_COLUMNS)
+        writer.writeheader()
+        jobs = [(p, k, s) for p in policies for k, s in enumerate(scenarios)]
+        for policy, k, scenario in tqdm(jobs, desc=f"evaluate {suite}", unit="episode"):
+            row, trace = run_episode(policy, scenario, seed + k)
+            writer.writerow(row)
+            fh.flush()
+            rows.append(row)
+            traces[scenario.name][row["policy"]] = trace
+    summary = summarize(rows)
+    with open(out / "summary.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(summary[0]))
+        writer.writeheader()
+        writer.writerows(summary)
+    table = markdown_table(summary)
+    (out / "summary.md").write_text(table + "\n")
+    if plots:
+        (out / "traces").mkdir(exist_ok=True)
+        for scenario in scenarios:
+            _plot_scenario(out / "traces" / f"{scenario.name}.png", scenario,
+                           traces[scenario.name])
+        _plot_ratios(out / "distance_ratio.png", summary)
+    print(table)
+    return rows
