@@ -45,6 +45,23 @@ def ref_static_mu(model, s, v, theta):
 
 
 @nb.njit(cache=True)
+def ref_plant_rates(model, v, w, z, pb, theta, kappa):
+    """``(dv/dt, domega/dt, dz/dt, mu)`` of the plant, brake as a friction torque."""
+    vr = v - R * w
+    if model == 0:
+        a = theta * SIGMA0 * abs(vr) / ref_h(vr) + kappa * R * abs(w)
+        zdot = vr - a * z
+        mu = SIGMA0 * z + SIGMA1 * zdot + SIGMA2 * vr
+    else:
+        zdot = 0.0
+        mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta)
+    dv = -SIGMA_V * G * v - 4.0 / M * mu * FN
+    torque = R * mu * FN - SIGMA_W * w
+    dw = 0.0 if (w <= 0.0 and KB * pb >= torque) else (torque - KB * pb) / J
+    return dv, dw, zdot, mu
+
+
+@nb.njit(cache=True)
 def ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa):
     """Brake from free rolling at ``v0``; ``pressure[k]`` [psi] and ``theta_of_period[k]``
     hold over period k. Returns per-period-end (v, omega, distance) rows and the stop
@@ -60,20 +77,7 @@ def ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa):
         for _ in range(steps):
             if stopped:
                 break
-            vr = v - R * w
-            if model == 0:
-                a = theta * SIGMA0 * abs(vr) / ref_h(vr) + kappa * R * abs(w)
-                zdot = vr - a * z
-                mu = SIGMA0 * z + SIGMA1 * zdot + SIGMA2 * vr
-            else:
-                zdot = 0.0
-                mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta)
-            dv = -SIGMA_V * G * v - 4.0 / M * mu * FN
-            torque = R * mu * FN - SIGMA_W * w
-            if w <= 0.0 and KB * pb >= torque:
-                dw = 0.0
-            else:
-                dw = (torque - KB * pb) / J
+            dv, dw, zdot, _ = ref_plant_rates(model, v, w, z, pb, theta, kappa)
             v1 = v + dt * dv
             if v1 <= v_stop:
                 frac = (v - v_stop) / (v - v1)
@@ -114,21 +118,10 @@ def ref_run_observed(
     v, w, z = v0, v0 / R, 0.0
     w_hat, v_hat, nu_eq = w_hat0, v_hat0, 0.0
     out = np.full((n_per, 7), np.nan)
-    mu = 0.0
     for k in range(n_per):
         pb = pressure[k]
         for _ in range(steps):
-            vr = v - R * w
-            if model == 0:
-                a = theta * SIGMA0 * abs(vr) / ref_h(vr)
-                zdot = vr - a * z
-                mu = SIGMA0 * z + SIGMA1 * zdot + SIGMA2 * vr
-            else:
-                zdot = 0.0
-                mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta)
-            dv = -SIGMA_V * G * v - 4.0 / M * mu * FN
-            torque = R * mu * FN - SIGMA_W * w
-            dw = 0.0 if (w <= 0.0 and KB * pb >= torque) else (torque - KB * pb) / J
+            dv, dw, zdot, mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0)
             e_y = w - w_hat
             nu = k_gain * e_y / (abs(e_y) + delta)
             dv_hat = -SIGMA_V * G * v_hat + g1 * e_y - 4.0 / M * nu
@@ -145,12 +138,7 @@ def ref_run_observed(
                 w_hat += dt * dw_hat
         if v <= v_stop:
             break
-        vr = v - R * w
-        if model == 0:
-            a = theta * SIGMA0 * abs(vr) / ref_h(vr)
-            mu = SIGMA0 * z + SIGMA1 * (vr - a * z) + SIGMA2 * vr
-        else:
-            mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta)
+        mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0)[3]
         out[k, 0] = v
         out[k, 1] = w
         out[k, 2] = mu

@@ -59,6 +59,8 @@ def _parameter_based_curve(slip, v, theta, p):
     return parameter_based_terms(slip, v, theta, p, False)[0]
 
 
+# Module-level (not made by base.static_cfuncs) so that numba caches them on disk; the
+# core inlines the model's ``*_terms`` directly and uses these only for mu_steady.
 @nb.cfunc(STEADY_SIG, cache=True)
 def _parameter_based_steady(slip, v, theta, p):
     sign, s = odd_slip(slip)
