@@ -174,8 +174,8 @@ def _solve_w(w, bv, br, bz):
 def plant_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
     """One ROS2 sub-step of ``h`` [s] from ``(v, vr, z)``, without the lock clamp.
 
-    Returns ``(v, vr, z, mu, omega_r_rate)``: the new state, ``mu`` at the second stage
-    point and ``d(r*omega)/dt`` [m/s^2] at the start (for the lock-event predictor)."""
+    Returns ``(v, vr, z, omega_r_rate)``: the new state and ``d(r*omega)/dt`` [m/s^2] at
+    the start (for the lock-event predictor)."""
     fv, fr, fz, _, jv_vr, jr_vr, jz_vr, jv_z, jr_z, jz_z = _plant_terms(
         kid, force, fp, work, has_state, c, v, vr, z, pb, theta, True
     )
@@ -183,7 +183,7 @@ def plant_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
     a11, a12, a21, a22 = gh * jr_vr, gh * jr_z, gh * jz_vr, gh * jz_z
     w = (a11, a12, a21, a22, gh * jv_vr, gh * jv_z, 1.0 / ((1.0 - a22) * (1.0 - a11) - a12 * a21))
     k1v, k1r, k1z = _solve_w(w, fv, fr, fz)
-    fvs, frs, fzs, mu, _, _, _, _, _, _ = _plant_terms(
+    fvs, frs, fzs, _, _, _, _, _, _, _ = _plant_terms(
         kid, force, fp, work, has_state, c, v + h * k1v, vr + h * k1r, z + h * k1z, pb,
         theta, False,
     )
@@ -192,14 +192,13 @@ def plant_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
         v + h * (1.5 * k1v + 0.5 * k2v),
         vr + h * (1.5 * k1r + 0.5 * k2r),
         z + h * (1.5 * k1z + 0.5 * k2z),
-        mu,
         fv - fr,
     )
 
 
 @nb.njit(cache=True, error_model="numpy")
 def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
-    """:func:`plant_substep` with the lock-up located; returns ``(v, vr, z, mu)``.
+    """:func:`plant_substep` with the lock-up located; returns ``(v, vr, z)``.
 
     A lock-up inside the step is detected when the step ends at ``omega <= 0``, or when
     the linear predictor ``r*omega + h*d(r*omega)/dt`` crosses 0 and the brake holds a
@@ -208,32 +207,32 @@ def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
     kink of the lock costs first-order error at every lock-up, and a step whose second
     stage falls past the kink ends just short of 0 with half the deceleration, which the
     observer would read as a jump in friction."""
-    v1, vr1, z1, mu, omega_r_rate = plant_substep(
+    v1, vr1, z1, omega_r_rate = plant_substep(
         kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h
     )
     omega_r0 = v - vr  # r*omega at the start
     if omega_r0 <= 0.0:  # locked at the start: the right-hand side keeps it or frees it
-        return v1, min(vr1, v1), z1, mu
+        return v1, min(vr1, v1), z1
     omega_r1 = v1 - vr1
     predicted = omega_r0 + h * omega_r_rate
     if omega_r1 > 0.0:
         if predicted > 0.0:
-            return v1, vr1, z1, mu
+            return v1, vr1, z1
         fv_l, fr_l, _, _, _, _, _, _, _, _ = _plant_terms(
             kid, force, fp, work, has_state, c, v, v, z, pb, theta, False
         )
         if fr_l != fv_l:  # the brake would not hold a wheel at rest: no lock-up
-            return v1, vr1, z1, mu
+            return v1, vr1, z1
         frac = omega_r0 / (omega_r0 - predicted)
     else:
         frac = omega_r0 / (omega_r0 - omega_r1)
-    va, _, za, _, _ = plant_substep(
+    va, _, za, _ = plant_substep(
         kid, force, fp, work, has_state, c, v, vr, z, pb, theta, frac * h
     )
-    v1, vr1, z1, mu, _ = plant_substep(
+    v1, vr1, z1, _ = plant_substep(
         kid, force, fp, work, has_state, c, va, va, za, pb, theta, (1.0 - frac) * h
     )
-    return v1, min(vr1, v1), z1, mu
+    return v1, min(vr1, v1), z1
 
 
 # Entries of the settings vector of :func:`advance`.
@@ -286,7 +285,7 @@ def advance(kid, force, fp, has_state, veh, op, plant, obs, pressure_cmd, theta,
             hf = h / n_fine
             v1, vr1, z1 = v, vr, z
             for _ in range(n_fine):
-                v1, vr1, z1, _ = wheel_substep(
+                v1, vr1, z1 = wheel_substep(
                     kid, force, fp, work, has_state, c, v1, vr1, z1, pb, theta[i], hf
                 )
             frac = 1.0

@@ -3,8 +3,9 @@
     python -m envs [--v0 40] [--theta 1]
 
 Each model brakes from free rolling at ``v0`` on road ``theta`` with two constant
-pressures: the torque of mu = 0.6 (a firm stop that keeps the wheel turning on a dry road)
-and full pressure (the wheel locks). Prints stopping distance, stopping time and peak slip.
+pressures: "firm", the torque of mu = 0.6 (below the dry peaks at speed: the wheel turns
+until the peak falls below 0.6 as the car slows), and "full" (10000 psi: the wheel locks).
+Prints stopping distance, stopping time and peak slip.
 """
 
 from __future__ import annotations
