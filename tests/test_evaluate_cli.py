@@ -18,6 +18,7 @@ def test_evaluate_writes_the_files_and_is_deterministic(tmp_path, capsys):
     assert main(args + ["--out", str(tmp_path / "a")]) == 0
     out = capsys.readouterr().out
     assert "| policy | friction_model |" in out
+    assert "| friction_model | rule_based | slip_tracking |" in out  # side by side
     a = tmp_path / "a"
     for name in ("results.csv", "summary.csv", "summary.md", "distance_ratio.png",
                  "run.json", "traces/parameter_based_noise3_v15.png"):

@@ -134,6 +134,20 @@ def markdown_table(summary: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def side_by_side(summary: list[dict]) -> str:
+    """Markdown table: one row per friction model, one column per policy, cells
+    ``mean / worst`` stopping-distance ratio."""
+    policies = sorted({s["policy"] for s in summary})
+    models = sorted({s["friction_model"] for s in summary} - {"all"}) + ["all"]
+    cell = {(s["policy"], s["friction_model"]): f"{s['mean_ratio']:.3f} / {s['worst_ratio']:.3f}"
+            for s in summary}
+    lines = ["| friction_model | " + " | ".join(policies) + " |",
+             "|" + "---|" * (1 + len(policies))]
+    for m in models:
+        lines.append(f"| {m} | " + " | ".join(cell.get((p, m), "-") for p in policies) + " |")
+    return "\n".join(lines)
+
+
 def _plot_scenario(path: Path, scenario: Scenario, traces: dict[str, dict]) -> None:
     import matplotlib
 
@@ -210,7 +224,8 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
         writer = csv.DictWriter(fh, fieldnames=list(summary[0]))
         writer.writeheader()
         writer.writerows(summary)
-    table = markdown_table(summary)
+    table = (markdown_table(summary) + "\n\nDistance ratio to the ideal-slip stop, mean / worst:"
+             + "\n\n" + side_by_side(summary))
     (out / "summary.md").write_text(table + "\n")
     if plots:
         (out / "traces").mkdir(exist_ok=True)
