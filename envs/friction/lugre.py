@@ -182,7 +182,8 @@ def pseudo_static_terms(slip, v, theta, p, want_slope):
     sig0_l = p[_SIGMA0] * theta * p[_EXTRA]
     gamma = 1.0 - p[_SIGMA1] * theta * vr / h
     x = sig0_l * (slip / (1.0 - slip)) / (2.0 * h)
-    phi = -1.0 if x == 0.0 else math.expm1(-x) / x
+    em = math.expm1(-x)  # exp(-x) - 1, reused by the slope
+    phi = -1.0 if x == 0.0 else em / x
     mu = h / theta * (1.0 + gamma * phi) + p[_SIGMA2] * vr
     if not want_slope:
         return mu, 0.0
@@ -191,7 +192,7 @@ def pseudo_static_terms(slip, v, theta, p, want_slope):
     # d/ds with dh/ds = q/s, dgamma/ds, dx/ds, dphi/dx = (-exp(-x) - phi)/x.
     dgamma = -p[_SIGMA1] * theta * v * (h - q) / (h * h)
     dx = sig0_l / (2.0 * h) * (1.0 / (1.0 - slip) ** 2 - q / ((1.0 - slip) * h))
-    dphi = 0.5 - x / 3.0 if x < 1e-4 else (-math.exp(-x) - phi) / x
+    dphi = 0.5 - x / 3.0 if x < 1e-4 else (-(1.0 + em) - phi) / x
     slope = (
         (q / slip) / theta * (1.0 + gamma * phi)
         + h / theta * (dgamma * phi + gamma * dphi * dx)
