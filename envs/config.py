@@ -12,7 +12,7 @@ from observer.params import OBSERVER_FIELDS, ObserverParams
 
 from .friction.base import FrictionModel
 from .friction.registry import FRICTION_MODELS, resolve_friction_model
-from .road import RoadProfile, parse_theta
+from .road import parse_theta
 from .simulator import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT, DEFAULT_V_STOP
 
 MAX_EPISODE_TIME = 30.0  # [s] registered time limit: covers a 40 m/s stop at theta = 5
@@ -141,11 +141,3 @@ def resolve_config(overrides: dict | None = None, base: dict | None = None) -> d
     config["observer"] = observer
     return config
 
-
-def theta_range(theta) -> tuple[float, float]:
-    """The smallest and largest theta that ``theta`` (resolved) can give."""
-    if isinstance(theta, RoadProfile):
-        return float(theta.thetas.min()), float(theta.thetas.max())
-    if isinstance(theta, tuple):
-        return theta
-    return theta, theta

@@ -237,7 +237,6 @@ def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
 
 # Entries of the settings vector of :func:`advance`.
 S_LAG, S_N_SUB, S_H, S_V_STOP, S_V_FINE, S_OMEGA_NOISE, S_OBSERVER = range(7)
-N_SETTINGS = 7
 _MAX_FINE = 64  # cap on the low-speed subdivision of a sub-step
 
 

@@ -31,7 +31,6 @@ OBS_COLUMNS = ("omega_hat", "v_hat", "nu", "nu_eq", "mu_hat", "e_y", "omega_meas
 
 # Entries of the observer parameter vector ``op`` handed to the core.
 G1, G2, K_GAIN, DELTA, TAU_EQ, TAU_MU = range(6)
-N_OBS_PARAMS = 6
 
 
 @nb.njit(cache=True, inline="always")
