@@ -1,4 +1,4 @@
-"""``python -m train evaluate ...``: the project's experiment commands."""
+"""``python -m train {evaluate,train} ...``: the project's experiment commands."""
 
 from __future__ import annotations
 
@@ -19,12 +19,35 @@ def main(argv=None) -> int:
     ev.add_argument("--out", type=Path, required=True, help="output folder")
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--no-plots", action="store_true")
+    tr = sub.add_parser("train", help="train an SB3 agent on the batched core")
+    tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
+    tr.add_argument("--config", type=Path, help="hyperparameter YAML (default: shipped)")
+    tr.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE")
+    tr.add_argument("--models", nargs="+", help="friction models to train on (default: all)")
+    tr.add_argument("--seed", type=int, required=True)
+    tr.add_argument("--timesteps", type=int, required=True)
+    tr.add_argument("--out", type=Path, required=True)
+    tr.add_argument("--resume", type=Path, help="checkpoint .zip to continue from")
+    tr.add_argument("--checkpoint-freq", type=int, default=100_000)
+    tr.add_argument("--eval-freq", type=int, default=100_000)
     args = parser.parse_args(argv)
-    from .evaluate import evaluate
-
     try:
-        evaluate(args.policy, args.suite, args.out, seed=args.seed, plots=not args.no_plots)
-    except ValueError as err:
+        if args.command == "evaluate":
+            from .evaluate import evaluate
+
+            evaluate(args.policy, args.suite, args.out, seed=args.seed,
+                     plots=not args.no_plots)
+        else:
+            from envs.friction import BUILTIN_MODELS
+
+            from .train import parse_env_kwargs, train
+
+            path = train(args.algo, args.seed, args.timesteps, args.out, config=args.config,
+                         env_kwargs=parse_env_kwargs(args.env_kwargs),
+                         models=args.models or BUILTIN_MODELS, resume=args.resume,
+                         checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq)
+            print(f"saved {path}")
+    except (ValueError, TypeError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0

@@ -1,0 +1,81 @@
+"""Training command (issue 6, first part): a real short run, checkpoints, resume, errors."""
+
+import json
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+from train.__main__ import main
+from train.evaluate import run_episode
+from train.scenarios import Scenario
+from train.train import load_hyperparams, train
+
+TINY = """
+QuarterCarBraking-v0:
+  n_envs: 12
+  policy: MlpPolicy
+  n_steps: 32
+  batch_size: 96
+  n_epochs: 2
+  policy_kwargs: {net_arch: [16, 16]}
+"""
+
+
+@pytest.fixture
+def tiny_config(tmp_path):
+    path = tmp_path / "tiny.yml"
+    path.write_text(TINY)
+    return path
+
+
+def test_shipped_hyperparameters_load():
+    for algo in ("ppo", "sac", "td3"):
+        params = load_hyperparams(algo)
+        assert params["policy"] == "MlpPolicy" and params["n_envs"] % 12 == 0
+
+
+def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_config):
+    out = tmp_path / "run"
+    final = train("ppo", seed=0, timesteps=768, out=out, config=tiny_config,
+                  checkpoint_freq=384, eval_freq=384, n_eval_episodes=1)
+    assert final.exists() and (out / "best" / "best_model.zip").exists()
+    assert (out / "tb").is_dir() and json.loads((out / "run.json").read_text())["seed"] == 0
+    checkpoints = sorted((out / "checkpoints").glob("model_*_steps.zip"))
+    assert checkpoints
+    model = PPO.load(final, device="cpu")
+    assert model.num_timesteps >= 768
+    row, _ = run_episode(str(final), Scenario("t", "parameter_based", 1.0, 10.0), seed=0)
+    assert row["terminated"] or row["stopping_time_s"] > 0
+    # resume from the first checkpoint: the step count continues to the new target
+    first = checkpoints[0]
+    done_before = PPO.load(first, device="cpu").num_timesteps
+    resumed = train("ppo", seed=0, timesteps=done_before + 768, out=tmp_path / "resumed",
+                    config=tiny_config, resume=first, checkpoint_freq=10**6,
+                    eval_freq=10**6)
+    assert PPO.load(resumed, device="cpu").num_timesteps >= done_before + 768
+    assert np.isfinite(PPO.load(resumed, device="cpu").policy.parameters().__next__().sum().item())
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--algo", "ppo", "--seed", "0", "--timesteps", "10", "--config", "missing.yml"],
+     "does not exist"),
+    (["--algo", "ppo", "--seed", "0", "--timesteps", "10", "--env-kwargs", "thetta=2"],
+     "unknown config key"),
+    (["--algo", "ppo", "--seed", "0", "--timesteps", "10", "--env-kwargs", "p_max=-1"],
+     "'p_max' must be > 0"),
+    (["--algo", "ppo", "--seed", "0", "--timesteps", "10", "--models", "magic"],
+     "unknown friction model"),
+    (["--algo", "ppo", "--seed", "0", "--timesteps", "10", "--resume", "nope.zip"],
+     "does not exist"),
+])
+def test_bad_arguments_give_a_clear_error_and_exit_code(tmp_path, capsys, argv, match):
+    assert main(["train", *argv, "--out", str(tmp_path / "x")]) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_unknown_algorithm_is_rejected(tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--algo", "a2c", "--seed", "0", "--timesteps", "10", "--out",
+              str(tmp_path)])
+    assert exc.value.code == 2

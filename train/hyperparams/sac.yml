@@ -1,0 +1,15 @@
+# SAC hyperparameters per environment id (rl-baselines3-zoo style); "default" otherwise.
+QuarterCarBraking-v0:
+  n_envs: 12
+  policy: MlpPolicy
+  learning_rate: 3.0e-4
+  buffer_size: 300000
+  batch_size: 256
+  gamma: 0.995
+  train_freq: 1
+  gradient_steps: 1
+  learning_starts: 2000
+  policy_kwargs: {net_arch: [64, 64]}
+default:
+  n_envs: 4
+  policy: MlpPolicy

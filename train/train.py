@@ -1,0 +1,137 @@
+"""Train SB3 agents on the batched braking core.
+
+    python -m train train --algo ppo --seed 0 --timesteps 2000000 --out runs/ppo_s0
+        [--config FILE] [--env-kwargs key=value ...] [--models m1 m2] [--resume CKPT]
+
+Hyperparameters come from ``train/hyperparams/<algo>.yml`` (or ``--config``), keyed by
+env id with a ``default`` entry (rl-baselines3-zoo style). Training is randomised over
+groups of cars: every friction model in ``--models`` x {a road sampled in theta (1, 4),
+dry-to-icy after 30 m, icy-to-dry after 20 m, theta (1, 4) with 3 % wheel-speed noise},
+speeds v0 in (20, 40) m/s. The run folder keeps ``run.json`` (arguments, hyperparameters,
+groups, command line, package version), TensorBoard logs (``tb/``), checkpoints every
+``--checkpoint-freq`` steps (``checkpoints/``; an interruption loses at most one
+interval), the best model of the periodic evaluation (``best/best_model.zip``) and
+``final_model.zip``. ``--resume`` continues a checkpoint's step count to ``--timesteps``.
+CPU by default.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from importlib.metadata import version
+from pathlib import Path
+
+import yaml
+
+from agents.mixed_vec_env import MixedBrakingVecEnv
+from agents.sb3_vec_env import BrakingVecEnv
+from envs import ENV_ID
+from envs.config import resolve_config
+from envs.friction import BUILTIN_MODELS
+
+ALGOS = ("ppo", "sac", "td3")
+HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
+ROADS = {
+    "range": {"theta": (1.0, 4.0)},
+    "dry_to_icy": {"theta": [(0.0, 1.0), (30.0, 4.0)]},
+    "icy_to_dry": {"theta": [(0.0, 4.0), (20.0, 1.0)]},
+    "noise": {"theta": (1.0, 4.0), "omega_noise": 0.03, "observer": {"tau_mu": 0.05}},
+}
+
+
+def load_hyperparams(algo: str, config: Path | None = None) -> dict:
+    """The entry for the env id (or ``default``) of the algorithm's YAML file."""
+    path = config if config is not None else HYPERPARAMS_DIR / f"{algo}.yml"
+    if not Path(path).is_file():
+        raise ValueError(f"hyperparameter file {str(path)!r} does not exist")
+    table = yaml.safe_load(Path(path).read_text()) or {}
+    params = dict(table.get(ENV_ID, table.get("default", {})))
+    if not params:
+        raise ValueError(f"{path}: no entry for {ENV_ID!r} nor 'default'")
+    return params
+
+
+def parse_env_kwargs(pairs: list[str]) -> dict:
+    """``["key=value", ...]`` with YAML values, validated against the env config."""
+    out = {}
+    for pair in pairs:
+        if "=" not in pair:
+            raise ValueError(f"--env-kwargs entries must be key=value, got {pair!r}")
+        key, value = pair.split("=", 1)
+        out[key] = yaml.safe_load(value)
+    resolve_config(out)  # raises naming the key and value
+    return out
+
+
+def training_groups(models, env_kwargs: dict) -> list[dict]:
+    """The env configs trained on (module docstring); ``env_kwargs`` override them."""
+    groups = []
+    for model in models:
+        for road in ROADS.values():
+            groups.append({"friction_model": model, "v0": (20.0, 40.0), **road, **env_kwargs})
+    return groups
+
+
+def make_env(groups: list[dict], n_envs: int, seed: int) -> MixedBrakingVecEnv:
+    """One VecEnv of ``n_envs`` cars split over ``groups`` (at least one car each)."""
+    per = max(n_envs // len(groups), 1)
+    env = MixedBrakingVecEnv(
+        [BrakingVecEnv(per, full_info=False, **g) for g in groups]
+    )
+    env.seed(seed)
+    return env
+
+
+def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None = None,
+          env_kwargs: dict | None = None, models=BUILTIN_MODELS, resume: Path | None = None,
+          checkpoint_freq: int = 100_000, eval_freq: int = 100_000,
+          n_eval_episodes: int = 12) -> Path:
+    """Train (or resume) and return the path of the final model."""
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}; valid: {list(ALGOS)}")
+    for m in models:
+        if m not in BUILTIN_MODELS:
+            raise ValueError(f"unknown friction model {m!r}; valid: {list(BUILTIN_MODELS)}")
+    if timesteps < 1:
+        raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
+    params = load_hyperparams(algo, config)
+    env_kwargs = env_kwargs or {}
+    groups = training_groups(models, env_kwargs)
+    n_envs = int(params.pop("n_envs", 8))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "run.json").write_text(json.dumps({
+        "algo": algo, "seed": seed, "timesteps": timesteps, "hyperparams": params,
+        "n_envs": n_envs, "groups": groups, "models": list(models), "argv": sys.argv,
+        "resume": str(resume) if resume else None, "version": version("abs-smo-gym"),
+    }, indent=2, default=str))
+    env = VecMonitor(make_env(groups, n_envs, seed))
+    eval_env = VecMonitor(make_env(groups, len(groups), seed + 10_000))
+    cls = getattr(sb3, algo.upper())
+    if resume is not None:
+        if not Path(resume).is_file():
+            raise ValueError(f"checkpoint {str(resume)!r} does not exist")
+        model = cls.load(resume, env=env, device="cpu", tensorboard_log=str(out / "tb"))
+    else:
+        policy = params.pop("policy", "MlpPolicy")
+        model = cls(policy, env, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
+                    verbose=0, **params)
+    callbacks = [
+        CheckpointCallback(max(checkpoint_freq // env.num_envs, 1), str(out / "checkpoints"),
+                           name_prefix="model", save_replay_buffer=algo != "ppo"),
+        EvalCallback(eval_env, n_eval_episodes=n_eval_episodes,
+                     eval_freq=max(eval_freq // env.num_envs, 1),
+                     best_model_save_path=str(out / "best"), log_path=str(out / "eval"),
+                     deterministic=True, verbose=0),
+    ]
+    remaining = timesteps - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=callbacks, progress_bar=True,
+                    reset_num_timesteps=resume is None, tb_log_name=algo)
+    final = out / "final_model.zip"
+    model.save(final)
+    return final
