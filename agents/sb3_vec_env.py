@@ -20,6 +20,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from envs import MAX_EPISODE_STEPS
 from envs.batch import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES, BrakingBatch
 from envs.config import resolve_config
+from envs.params import check_count
 
 
 class BrakingVecEnv(VecEnv):
@@ -27,22 +28,19 @@ class BrakingVecEnv(VecEnv):
 
     def __init__(self, num_envs: int, max_episode_steps: int | None = MAX_EPISODE_STEPS,
                  full_info: bool = True, **config) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or (
-            num_envs < 1
-        ):
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        num_envs = check_count("num_envs", num_envs)
         self.render_mode = None
         self._base_config = resolve_config(config)
         self.config = self._base_config
-        self._batch = BrakingBatch(self.config, int(num_envs))
+        self._batch = BrakingBatch(self.config, num_envs)
         self.max_episode_steps = max_episode_steps
         self.full_info = full_info
         self.observation_names = OBSERVATION_NAMES
-        self._rngs: list = [None] * int(num_envs)
-        self._elapsed = np.zeros(int(num_envs), dtype=np.int64)
-        self._actions = np.zeros((int(num_envs), 1))
+        self._rngs: list = [None] * num_envs
+        self._elapsed = np.zeros(num_envs, dtype=np.int64)
+        self._actions = np.zeros((num_envs, 1))
         super().__init__(
-            int(num_envs),
+            num_envs,
             spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32),
             spaces.Box(-1.0, 1.0, (1,), np.float32),
         )

@@ -22,6 +22,13 @@ def check_real(owner: str, name: str, value) -> None:
         raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
 
 
+def check_count(name: str, value) -> int:
+    """``value`` as an int, or ``ValueError`` naming ``name`` unless it is an integer >= 1."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
 def check_positive(owner: str, name: str, value) -> None:
     """Raise naming ``owner.name`` unless ``value`` is a finite number > 0."""
     check_real(owner, name, value)

@@ -29,7 +29,7 @@ from observer.params import ObserverParams
 from . import core
 from .friction.base import FrictionModel
 from .friction.registry import resolve_friction_model
-from .params import VehicleParams, check_nonnegative, check_positive
+from .params import VehicleParams, check_count, check_nonnegative, check_positive
 
 DEFAULT_PHYSICS_DT = 5e-4  # [s] physics sub-step
 DEFAULT_CONTROL_DT = 5e-3  # [s] control period
@@ -130,9 +130,7 @@ class Simulator:
         rng: np.random.Generator | None = None,
     ) -> None:
         self.model = resolve_friction_model(friction_model)
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"n must be an integer >= 1, got {n!r}")
-        self.n = int(n)
+        self.n = check_count("n", n)
         self.vehicle = vehicle if vehicle is not None else VehicleParams()
         self.observer = observer if observer is not None else ObserverParams()
         if not isinstance(self.vehicle, VehicleParams):

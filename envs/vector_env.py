@@ -10,6 +10,7 @@ from gymnasium.vector.utils import batch_space
 
 from .batch import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES, BrakingBatch
 from .config import resolve_config
+from .params import check_count
 
 
 def sub_env_seeds(seed, n: int) -> list:
@@ -49,13 +50,10 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
                  render_mode: str | None = None, **config) -> None:
         if render_mode is not None:
             raise ValueError("the vector env does not render; use QuarterCarBraking-v0")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or (
-            num_envs < 1
-        ):
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        num_envs = check_count("num_envs", num_envs)
         if max_episode_steps is not None and max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
-        self.num_envs = int(num_envs)
+        self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self._base_config = resolve_config(config)
         self.config = self._base_config
