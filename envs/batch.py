@@ -17,11 +17,17 @@ from .simulator import Simulator
 OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
 OBS_LOW = np.array([0.0, -3.0, -1.0, -1.0, 0.0], dtype=np.float32)
 OBS_HIGH = np.array([2.0, 3.0, 2.0, 1.0, 1.0], dtype=np.float32)
-REWARD_TERMS = ("distance", "lock", "pressure_rate")
+REWARD_TERMS = ("distance", "lock", "pressure_rate", "energy")
 _PHYSICS_KEYS = (
     "friction_model", "observer", "control_dt", "physics_dt", "v_stop", "actuator_tau",
     "omega_noise",
 )
+
+
+def weighted_reward(config: dict, terms: dict):
+    """``sum_k config["reward_<k>_weight"] * terms[k]`` over ``REWARD_TERMS`` (floats or
+    arrays: the single env and the batch share this arithmetic, hence bit-equal)."""
+    return sum(config[f"reward_{k}_weight"] * terms[k] for k in REWARD_TERMS)
 
 
 def _simulator(config: dict, n: int) -> Simulator:
@@ -101,18 +107,17 @@ class BrakingBatch:
             for i, rng in enumerate(self.rngs):
                 if i not in skip:
                     noise[i] = rng.standard_normal(sim.n_sub)
+        v_prev = sim.plant[:, 0].copy()
         x0 = sim.plant[:, 3].copy()
         p0 = sim.plant[:, 6].copy()
         sim.advance(pressure, noise)
         terms = self.reward_terms
+        v = sim.plant[:, 0]
         terms["distance"][:] = -(sim.plant[:, 3] - x0) / self.d_ref
         terms["lock"][:] = -cfg["control_dt"] * (sim.slip > cfg["lock_slip"])
         terms["pressure_rate"][:] = -np.abs(sim.plant[:, 6] - p0) / cfg["p_max"]
-        self.reward[:] = (
-            cfg["reward_distance_weight"] * terms["distance"]
-            + cfg["reward_lock_weight"] * terms["lock"]
-            + cfg["reward_pressure_rate_weight"] * terms["pressure_rate"]
-        )
+        terms["energy"][:] = (v_prev * v_prev - v * v) / (self.v0 * self.v0)
+        self.reward[:] = weighted_reward(cfg, terms)
         return sim.stopped.copy()
 
     # -- read-outs ---------------------------------------------------------------
@@ -136,7 +141,7 @@ class BrakingBatch:
         cfg = self.config
         sim = self.sim
         plant = sim.plant
-        x0, p0 = plant[0, 3], plant[0, 6]
+        v_prev, x0, p0 = plant[0, 0], plant[0, 3], plant[0, 6]
         theta = cfg["theta"]
         if isinstance(theta, RoadProfile):
             sim.theta[0] = theta.theta_at(x0)
@@ -150,11 +155,8 @@ class BrakingBatch:
         terms["distance"] = -(info["distance"] - x0) / self.d_ref[0]
         terms["lock"] = -cfg["control_dt"] if info["slip"] > cfg["lock_slip"] else -0.0
         terms["pressure_rate"] = -abs(info["pressure"] - p0) / cfg["p_max"]
-        reward = (
-            cfg["reward_distance_weight"] * terms["distance"]
-            + cfg["reward_lock_weight"] * terms["lock"]
-            + cfg["reward_pressure_rate_weight"] * terms["pressure_rate"]
-        )
+        terms["energy"] = (v_prev * v_prev - info["v"] * info["v"]) / (self.v0[0] * self.v0[0])
+        reward = weighted_reward(cfg, terms)
         for k in REWARD_TERMS:
             self.reward_terms[k][0] = terms[k]
         self.reward[0] = reward

@@ -45,7 +45,8 @@ class QuarterCarBrakingEnv(gym.Env):
 
     ## Rewards
     ``reward = reward_distance_weight * distance + reward_lock_weight * lock
-    + reward_pressure_rate_weight * pressure_rate`` with the terms (``info["reward_terms"]``)
+    + reward_pressure_rate_weight * pressure_rate + reward_energy_weight * energy`` with the
+    terms (``info["reward_terms"]``)
 
     * ``distance = -(metres travelled this step) / (v0^2/(2 g))``: dense; its episode sum
       is minus the stopping distance in units of the ideal mu = 1 stop, so the return is
@@ -53,7 +54,13 @@ class QuarterCarBrakingEnv(gym.Env):
     * ``lock = -(control_dt if slip > lock_slip else 0)``: seconds spent locked (a locked
       wheel cannot steer); with weight 1 a locked stop costs several times what locking
       could gain in distance;
-    * ``pressure_rate = -|change of applied pressure| / p_max`` (weight 0 by default).
+    * ``pressure_rate = -|change of applied pressure| / p_max`` (weight 0 by default);
+    * ``energy = (v_prev^2 - v^2) / v0^2``: the share of the initial kinetic energy removed
+      this step (weight 0 by default). A potential-based shaping term: its episode sum is
+      ``1 - v_stop^2/v0^2`` for every finished stop, so it leaves the ranking of stops
+      unchanged, but it makes each step's reward say how hard the car decelerated
+      (about ``2 g v dt (mu - 1)/v0^2`` with distance weight 1), which a discounted
+      learner sees at once; the training command uses weight 1.
 
     ## Starting State
     Free rolling (``omega = v0/r``, bristle state 0, no pressure) at ``v0`` (a number or
@@ -84,7 +91,7 @@ class QuarterCarBrakingEnv(gym.Env):
     | observer | {} | ObserverParams overrides (alpha, K, delta, tau_eq, tau_mu) |
     | v_hat0_offset, omega_hat0_offset | 0.0, 0.0 | observer's initial errors |
     | lock_slip | 0.5 | slip above which the wheel counts as locked |
-    | reward_*_weight | 1, 1, 0 | distance, lock, pressure_rate weights |
+    | reward_*_weight | 1, 1, 0, 0 | distance, lock, pressure_rate, energy weights |
     | v_scale | 40.0 | [m/s] speed scale of the observation |
 
     The resolved config is ``env.unwrapped.config``. Invalid values raise ``ValueError``

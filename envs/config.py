@@ -37,6 +37,7 @@ def default_config() -> dict[str, Any]:
         "reward_distance_weight": 1.0,  # weight of -(distance this step)/(v0^2/(2g))
         "reward_lock_weight": 1.0,  # weight of -(seconds this step with slip > lock_slip)
         "reward_pressure_rate_weight": 0.0,  # weight of -|change of pressure|/p_max
+        "reward_energy_weight": 0.0,  # weight of (v_prev^2 - v^2)/v0^2 (shaping, sums to ~1)
         "v_scale": 40.0,  # [m/s] speed scale of the observation
     }
 
@@ -44,7 +45,7 @@ def default_config() -> dict[str, Any]:
 _POSITIVE = ("control_dt", "physics_dt", "v_stop", "p_max", "v_scale")
 _NONNEGATIVE = (
     "actuator_tau", "omega_noise", "reward_distance_weight", "reward_lock_weight",
-    "reward_pressure_rate_weight",
+    "reward_pressure_rate_weight", "reward_energy_weight",
 )
 _FINITE = ("v_hat0_offset", "omega_hat0_offset")
 

@@ -80,22 +80,27 @@ def test_info_keys_at_reset_and_step():
     assert keys <= set(info)
     _, _, _, _, info = env.step(env.action_space.sample())
     assert keys <= set(info)
-    assert set(info["reward_terms"]) == {"distance", "lock", "pressure_rate"}
+    assert set(info["reward_terms"]) == {"distance", "lock", "pressure_rate", "energy"}
 
 
 def test_reward_is_the_weighted_sum_of_its_terms():
     env = gym.make(ENV_ID, reward_distance_weight=2.0, reward_lock_weight=3.0,
-                   reward_pressure_rate_weight=0.5, theta=1.0)
+                   reward_pressure_rate_weight=0.5, reward_energy_weight=0.25, theta=1.0)
     rows = _episode(env, lambda o: np.array([0.6 if o[4] < 0.5 else -0.2], np.float32))
     assert rows[-1][2]  # terminated
     for _, r, _, _, info in rows[1:]:
         t = info["reward_terms"]
-        assert r == pytest.approx(2 * t["distance"] + 3 * t["lock"] + 0.5 * t["pressure_rate"])
+        assert r == pytest.approx(2 * t["distance"] + 3 * t["lock"] + 0.5 * t["pressure_rate"]
+                                  + 0.25 * t["energy"])
     # the distance terms add up to minus the stopping distance over v0^2/(2 g)
     info0, info_end = rows[0][4], rows[-1][4]
     d_ref = info0["v"] ** 2 / (2 * 9.81)
     total = sum(row[4]["reward_terms"]["distance"] for row in rows[1:])
     assert total == pytest.approx(-info_end["distance"] / d_ref, rel=1e-9)
+    # the energy terms telescope to 1 - v_stop^2/v0^2 whatever the policy did
+    energy = sum(row[4]["reward_terms"]["energy"] for row in rows[1:])
+    assert energy == pytest.approx(1 - info_end["v"] ** 2 / info0["v"] ** 2, rel=1e-12)
+    assert info_end["v"] == pytest.approx(0.5)
 
 
 def test_reward_prefers_a_shorter_unlocked_stop():

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from stable_baselines3 import PPO
 
+from agents.pressure_rate import RateInterface, RatePolicy
+from agents.pretrained import as_env_policy
 from train.__main__ import main
 from train.evaluate import run_episode
 from train.scenarios import Scenario
@@ -15,6 +17,10 @@ TINY = """
 QuarterCarBraking-v0:
   n_envs: 12
   policy: MlpPolicy
+  env_kwargs: {reward_energy_weight: 1.0}
+  max_pressure_step: 0.05
+  scale_observations: true
+  obs_history: 2
   n_steps: 32
   batch_size: 96
   n_epochs: 2
@@ -45,6 +51,12 @@ def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_c
     assert checkpoints
     model = PPO.load(final, device="cpu")
     assert model.num_timesteps >= 768
+    # the rate interface travels with the model: as_env_policy rebuilds it
+    interface = RateInterface.from_dict(model.rate_interface)
+    assert interface.max_step == 0.05 and interface.history == 2
+    assert interface.obs_scale is not None and model.observation_space.shape == (10,)
+    assert isinstance(as_env_policy(model), RatePolicy)
+    assert json.loads((out / "run.json").read_text())["rate_interface"] == model.rate_interface
     row, _ = run_episode(str(final), Scenario("t", "parameter_based", 1.0, 10.0), seed=0)
     assert row["terminated"] or row["stopping_time_s"] > 0
     # resume from the first checkpoint: the step count continues to the new target
@@ -54,6 +66,7 @@ def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_c
                     config=tiny_config, resume=first, checkpoint_freq=10**6,
                     eval_freq=10**6)
     assert PPO.load(resumed, device="cpu").num_timesteps >= done_before + 768
+    assert PPO.load(resumed, device="cpu").rate_interface == model.rate_interface
     assert np.isfinite(PPO.load(resumed, device="cpu").policy.parameters().__next__().sum().item())
 
 
@@ -68,6 +81,7 @@ def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_c
      "unknown friction model"),
     (["--algo", "ppo", "--seed", "0", "--timesteps", "10", "--resume", "nope.zip"],
      "does not exist"),
+    (["--algo", "ppo", "--seed", "0", "--timesteps", "0"], "--timesteps must be >= 1"),
 ])
 def test_bad_arguments_give_a_clear_error_and_exit_code(tmp_path, capsys, argv, match):
     assert main(["train", *argv, "--out", str(tmp_path / "x")]) == 2

@@ -11,7 +11,8 @@ from agents import make_sb3_vec_env
 from envs import ENV_ID, MAX_EPISODE_STEPS
 from envs.vector_env import QuarterCarBrakingVectorEnv
 
-SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), omega_noise=0.03)  # many episodes, noisy
+SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), omega_noise=0.03,  # many episodes, noisy
+             reward_energy_weight=0.5)
 
 
 def _single_env_runs(n, seed, actions, **config):

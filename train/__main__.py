@@ -30,9 +30,22 @@ def main(argv=None) -> int:
     tr.add_argument("--resume", type=Path, help="checkpoint .zip to continue from")
     tr.add_argument("--checkpoint-freq", type=int, default=100_000)
     tr.add_argument("--eval-freq", type=int, default=100_000)
+    de = sub.add_parser("demo", help="train a small PPO policy and compare it with the "
+                        "baselines (the main job)")
+    de.add_argument("--timesteps", type=int, default=400_000)
+    de.add_argument("--pretrained", action="store_true",
+                    help="skip training: evaluate the shipped policy and the baselines")
+    de.add_argument("--suite", default="standard", choices=sorted(SUITES))
+    de.add_argument("--seed", type=int, default=0)
+    de.add_argument("--out", type=Path, default=Path("runs/demo"))
     args = parser.parse_args(argv)
     try:
-        if args.command == "evaluate":
+        if args.command == "demo":
+            from .demo import demo
+
+            demo(args.out, timesteps=args.timesteps, pretrained=args.pretrained,
+                 suite=args.suite, seed=args.seed)
+        elif args.command == "evaluate":
             from .evaluate import evaluate
 
             evaluate(args.policy, args.suite, args.out, seed=args.seed,

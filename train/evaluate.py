@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 import envs
 from agents.controllers import CONTROLLERS, make_controller
+from agents.pretrained import as_env_policy, load_pretrained, pretrained_names
 
 from .scenarios import Scenario, get_suite, ideal_distance
 
@@ -33,30 +34,58 @@ RESULT_COLUMNS = (
     "v_hat_max_err", "pressure_activity", "terminated",
 )
 SB3_ALGOS = ("PPO", "SAC", "TD3")
+PRETRAINED_PREFIX = "pretrained:"
 
 
 def load_policy(spec: str, env):
-    """A controller by name, or an SB3 model from a ``.zip`` path (PPO, SAC or TD3)."""
+    """A controller by name, a shipped policy (``pretrained:<name>``), or an SB3 model
+    from a ``.zip`` path (PPO, SAC or TD3)."""
     if spec in CONTROLLERS:
         return make_controller(spec, env)
+    if spec.startswith(PRETRAINED_PREFIX):
+        return load_pretrained(spec[len(PRETRAINED_PREFIX):])
     path = Path(spec)
     if not path.exists():
         raise ValueError(
-            f"policy {spec!r} is neither a controller ({sorted(CONTROLLERS)}) nor a file"
+            f"policy {spec!r} is neither a controller ({sorted(CONTROLLERS)}), nor "
+            f"'{PRETRAINED_PREFIX}<name>' ({pretrained_names()}), nor a file"
         )
     import stable_baselines3 as sb3
 
     errors = []
     for algo in SB3_ALGOS:
         try:
-            return getattr(sb3, algo).load(path, device="cpu")
+            model = getattr(sb3, algo).load(path, device="cpu")
         except Exception as err:  # noqa: BLE001 - try the next algorithm's format
             errors.append(f"{algo}: {err}")
+            continue
+        return as_env_policy(model)
     raise ValueError(f"cannot load {spec!r} as an SB3 model: {'; '.join(errors)}")
 
 
-def run_episode(policy_spec: str, scenario: Scenario, seed: int) -> tuple[dict, dict]:
-    """One episode; returns its metrics row and its traces (arrays per signal)."""
+def policy_label(spec: str) -> str:
+    """The name a policy has in the result tables: the controller's name, ``shipped_<name>``
+    for a shipped policy, the file's stem for a saved model."""
+    if spec in CONTROLLERS:
+        return spec
+    if spec.startswith(PRETRAINED_PREFIX):
+        return "shipped_" + spec[len(PRETRAINED_PREFIX):]
+    return Path(spec).stem
+
+
+def unique_labels(specs: list[str]) -> list[str]:
+    """:func:`policy_label` of each spec; saved models whose stems clash (``best_model``
+    of two runs) are told apart by their folders, ``run/best/best_model``."""
+    stems = [policy_label(s) for s in specs]
+    return [Path(spec).with_suffix("").as_posix().strip("/")
+            if stems.count(stem) > 1 and Path(spec).suffix else stem
+            for spec, stem in zip(specs, stems, strict=True)]
+
+
+def run_episode(policy_spec: str, scenario: Scenario, seed: int,
+                label: str | None = None) -> tuple[dict, dict]:
+    """One episode; returns its metrics row (policy named ``label``, by default
+    :func:`policy_label`) and its traces (arrays per signal)."""
     env = gym.make(envs.ENV_ID, **scenario.config())
     policy = load_policy(policy_spec, env)
     if hasattr(policy, "reset"):
@@ -79,7 +108,7 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int) -> tuple[dict, 
     duration = max(float(steps[-1]), cfg["control_dt"])
     row = {
         "scenario": scenario.name,
-        "policy": Path(policy_spec).stem if policy_spec not in CONTROLLERS else policy_spec,
+        "policy": label or policy_label(policy_spec),
         "friction_model": scenario.friction_model,
         "theta": scenario.theta_label,
         "v0": scenario.v0,
@@ -212,9 +241,10 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
     with open(out / "results.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=RESULT_COLUMNS)
         writer.writeheader()
+        labels = dict(zip(policies, unique_labels(policies), strict=True))
         jobs = [(p, k, s) for p in policies for k, s in enumerate(scenarios)]
         for policy, k, scenario in tqdm(jobs, desc=f"evaluate {suite}", unit="episode"):
-            row, trace = run_episode(policy, scenario, seed + k)
+            row, trace = run_episode(policy, scenario, seed + k, labels[policy])
             writer.writerow(row)
             fh.flush()
             rows.append(row)

@@ -11,24 +11,32 @@ speeds v0 in (20, 40) m/s. The run folder keeps ``run.json`` (arguments, hyperpa
 groups, command line, package version), TensorBoard logs (``tb/``), checkpoints every
 ``--checkpoint-freq`` steps (``checkpoints/``; an interruption loses at most one
 interval), the best model of the periodic evaluation (``best/best_model.zip``) and
-``final_model.zip``. ``--resume`` continues a checkpoint's step count to ``--timesteps``.
+``final_model.zip``, and ``timing.json`` (wall-clock time and steps per second of this
+session's training). ``--resume`` continues a checkpoint's step count to ``--timesteps``.
 CPU by default.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
+import time
 from importlib.metadata import version
 from pathlib import Path
 
+import numpy as np
 import yaml
 
+from agents.controllers import make_controller
 from agents.mixed_vec_env import MixedBrakingVecEnv
+from agents.pressure_rate import ObservationScale, RateInterface
 from agents.sb3_vec_env import BrakingVecEnv
 from envs import ENV_ID
 from envs.config import resolve_config
 from envs.friction import BUILTIN_MODELS
+
+from .warm_start import warm_start
 
 ALGOS = ("ppo", "sac", "td3")
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
@@ -73,14 +81,50 @@ def training_groups(models, env_kwargs: dict) -> list[dict]:
     return groups
 
 
-def make_env(groups: list[dict], n_envs: int, seed: int) -> MixedBrakingVecEnv:
-    """One VecEnv of ``n_envs`` cars split over ``groups`` (at least one car each)."""
+def make_env(groups: list[dict], n_envs: int, seed: int,
+             interface: RateInterface | None = None):
+    """One VecEnv of ``n_envs`` cars split over ``groups`` (at least one car each), taking
+    rate actions through ``interface`` (:mod:`agents.pressure_rate`) when one is given."""
     per = max(n_envs // len(groups), 1)
     env = MixedBrakingVecEnv(
         [BrakingVecEnv(per, full_info=False, **g) for g in groups]
     )
     env.seed(seed)
-    return env
+    return env if interface is None else interface.wrap(env)
+
+
+def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
+                      steps: int = 1000) -> ObservationScale:
+    """Observation mean and spread over ``steps`` periods of every group braked by the
+    slip-tracking baseline: the fixed input scaling of a rate policy."""
+    env = make_env(groups, n_envs, seed)
+    controller = make_controller("slip_tracking", env.groups[0])
+    obs = env.reset()
+    seen = [obs]
+    for _ in range(steps):
+        obs, _, dones, _ = env.step(controller.predict(obs, episode_start=None)[0])
+        controller.predict(obs, episode_start=dones)  # clears finished cars' integrators
+        seen.append(obs)
+    return ObservationScale.measure(np.stack(seen))
+
+
+def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
+                   saved=None) -> RateInterface | None:
+    """Pop the rate-action entries of the hyperparameters (``max_pressure_step``,
+    ``scale_observations``, ``obs_history``) and build the interface; a resumed model
+    keeps the one it was trained with (``saved``), its scaling included."""
+    max_step = params.pop("max_pressure_step", None)
+    scale_obs = bool(params.pop("scale_observations", False))
+    history = params.pop("obs_history", 1)
+    if max_step is None:
+        if scale_obs or history != 1:
+            raise ValueError("scale_observations and obs_history need max_pressure_step")
+        return None
+    stored = getattr(saved, "rate_interface", None)
+    if stored is not None:
+        return RateInterface.from_dict(stored)
+    scale = measure_obs_scale(groups, n_envs, seed) if scale_obs else None
+    return RateInterface(max_step, scale, history)
 
 
 def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None = None,
@@ -100,26 +144,42 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
     params = load_hyperparams(algo, config)
-    env_kwargs = env_kwargs or {}
+    env_kwargs = {**params.pop("env_kwargs", {}), **(env_kwargs or {})}
+    resolve_config(env_kwargs)  # the YAML's entries are checked like --env-kwargs
     groups = training_groups(models, env_kwargs)
     n_envs = int(params.pop("n_envs", 8))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "run.json").write_text(json.dumps({
-        "algo": algo, "seed": seed, "timesteps": timesteps, "hyperparams": params,
-        "n_envs": n_envs, "groups": groups, "models": list(models), "argv": sys.argv,
-        "resume": str(resume) if resume else None, "version": version("abs-smo-gym"),
-    }, indent=2, default=str))
-    env = VecMonitor(make_env(groups, n_envs, seed))
-    eval_env = VecMonitor(make_env(groups, len(groups), seed + 10_000))
     cls = getattr(sb3, algo.upper())
+    saved = None
     if resume is not None:
         if not Path(resume).is_file():
             raise ValueError(f"checkpoint {str(resume)!r} does not exist")
+        saved = cls.load(resume, device="cpu")
+    interface = rate_interface(params, groups, n_envs, seed, saved)
+    warm = params.pop("warm_start", None)
+    if warm is not None and (interface is None or algo != "ppo"):
+        raise ValueError("warm_start needs PPO with rate actions (max_pressure_step)")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "run.json").write_text(json.dumps({
+        "algo": algo, "seed": seed, "timesteps": timesteps, "hyperparams": params,
+        "n_envs": n_envs, "groups": groups, "models": list(models),
+        "rate_interface": None if interface is None else interface.to_dict(),
+        "argv": sys.argv, "resume": str(resume) if resume else None,
+        "version": version("abs-smo-gym"),
+    }, indent=2, default=str))
+    env = VecMonitor(make_env(groups, n_envs, seed, interface))
+    eval_env = VecMonitor(make_env(groups, len(groups), seed + 10_000, interface))
+    if resume is not None:
         model = cls.load(resume, env=env, device="cpu", tensorboard_log=str(out / "tb"))
     else:
         policy = params.pop("policy", "MlpPolicy")
         model = cls(policy, env, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
                     verbose=0, **params)
+        if warm is not None:
+            fit = warm_start(model, make_env(groups, n_envs, seed + 20_000), interface,
+                             seed=seed, **warm)
+            (out / "warm_start.json").write_text(json.dumps({**warm, **fit}, indent=2))
+    # saved with every checkpoint; agents.pretrained.as_env_policy reads it back
+    model.rate_interface = None if interface is None else interface.to_dict()
     callbacks = [
         CheckpointCallback(max(checkpoint_freq // env.num_envs, 1), str(out / "checkpoints"),
                            name_prefix="model", save_replay_buffer=algo != "ppo"),
@@ -129,9 +189,22 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
                      deterministic=True, verbose=0),
     ]
     remaining = timesteps - model.num_timesteps
+    start, steps_before = time.perf_counter(), model.num_timesteps
     if remaining > 0:
         model.learn(remaining, callback=callbacks, progress_bar=True,
                     reset_num_timesteps=resume is None, tb_log_name=algo)
     final = out / "final_model.zip"
     model.save(final)
+    wall = time.perf_counter() - start
+    (out / "timing.json").write_text(json.dumps({
+        "steps": model.num_timesteps - steps_before, "wall_s": round(wall, 1),
+        "steps_per_s": round((model.num_timesteps - steps_before) / max(wall, 1e-9)),
+        "cpu_count": os.cpu_count(), "torch_threads": torch_threads(),
+    }, indent=2))
     return final
+
+
+def torch_threads() -> int:
+    import torch
+
+    return torch.get_num_threads()

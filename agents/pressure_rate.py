@@ -1,0 +1,235 @@
+"""Pressure-rate actions: the agent moves the brake pressure instead of setting it.
+
+A rate action ``u`` in [-1, 1] changes the commanded pressure by at most ``max_step``
+(a fraction of ``p_max``) per control period, like the build and dump valves of an ABS
+modulator::
+
+    P_cmd / p_max = clip(P_applied / p_max + max_step * u, 0, 1)
+
+The applied pressure is observation entry 4 (``pressure``, ``P_applied / p_max``), so
+the command needs nothing but the observation: a policy trained on rate actions is an
+ordinary policy of ``QuarterCarBraking-v0`` once wrapped in :class:`RatePolicy`.
+Learning is easier this way: exploration noise jitters the pressure around its current
+value instead of jumping across the whole range (which locks the wheel at once).
+
+What the network sees may also differ from the env's observation, in two ways saved with
+the model: a fixed affine scaling (:class:`ObservationScale`) and the changes over the last
+``history`` observations (:class:`ObservationHistory`), from which it can read how
+``mu_hat`` answers a change of slip: the slope that tells the rising side of the
+friction curve from the falling one, which no single observation shows.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+OBS_PRESSURE = 4
+
+
+def check_max_step(max_step: float) -> float:
+    """``max_step`` as a float in (0, 1], else ``ValueError`` naming the value."""
+    if isinstance(max_step, bool) or not isinstance(max_step, (int, float)) or not (
+        math.isfinite(max_step) and 0 < max_step <= 1
+    ):
+        raise ValueError(f"max_pressure_step must be a number in (0, 1], got {max_step!r}")
+    return float(max_step)
+
+
+def pressure_action(observation: np.ndarray, rate: np.ndarray, max_step: float) -> np.ndarray:
+    """The env's pressure action ``2*P_cmd/p_max - 1`` (float32, shape (N, 1) or (1,))
+    for rate actions ``rate`` in [-1, 1] (clipped) at ``observation``."""
+    obs = np.asarray(observation, dtype=np.float64)
+    u = np.clip(np.asarray(rate, dtype=np.float64).reshape(obs.shape[:-1] + (1,)), -1.0, 1.0)
+    level = np.clip(obs[..., OBS_PRESSURE : OBS_PRESSURE + 1] + max_step * u, 0.0, 1.0)
+    return (2.0 * level - 1.0).astype(np.float32)
+
+
+class ObservationScale:
+    """A fixed affine map of the observation, ``(obs - center)/scale``, so that every entry
+    the network sees has spread of order one (the slip and the pressure move by a few
+    hundredths where it matters). Frozen once measured, it is saved with the model."""
+
+    def __init__(self, center, scale) -> None:
+        self.center = np.asarray(center, dtype=np.float32)
+        self.scale = np.asarray(scale, dtype=np.float32)
+        if (self.center.shape != self.scale.shape or not np.all(np.isfinite(self.center))
+                or not np.all(self.scale > 0)):
+            raise ValueError(f"ObservationScale needs finite centers and positive scales, "
+                             f"got {center!r} and {scale!r}")
+
+    @classmethod
+    def measure(cls, observations: np.ndarray, floor: float = 1e-2) -> ObservationScale:
+        """Mean and standard deviation (at least ``floor``) of sampled observations."""
+        obs = np.asarray(observations, dtype=np.float64).reshape(-1, observations.shape[-1])
+        return cls(obs.mean(axis=0), np.maximum(obs.std(axis=0), floor))
+
+    def __call__(self, observation) -> np.ndarray:
+        return ((np.asarray(observation, dtype=np.float32) - self.center) / self.scale)
+
+    def to_dict(self) -> dict:
+        return {"center": self.center.tolist(), "scale": self.scale.tolist()}
+
+
+class ObservationHistory:
+    """The last ``history`` observations ``x_t, x_(t-1), ...`` of each of ``n`` rows, shape
+    (n, history * dim): newest first, then the one-step differences
+    ``x_t - x_(t-1), x_(t-1) - x_(t-2), ...`` (the same information as the frames, but
+    with the changes at their own scale). A new episode's row is filled with its first
+    observation (differences 0)."""
+
+    def __init__(self, history: int) -> None:
+        if isinstance(history, bool) or not isinstance(history, int) or history < 1:
+            raise ValueError(f"history must be an integer >= 1, got {history!r}")
+        self.history = history
+        self._frames: np.ndarray | None = None  # (n, history, dim), oldest first
+
+    def start(self, obs: np.ndarray, rows=None) -> np.ndarray:
+        """Begin the episodes of ``rows`` (default: all, for a fresh batch) at ``obs``."""
+        obs = np.asarray(obs, dtype=np.float32)
+        if rows is None or self._frames is None or self._frames.shape[0] != obs.shape[0]:
+            self._frames = np.repeat(obs[:, None, :], self.history, axis=1)
+        else:
+            self._frames[rows] = obs[rows, None, :]
+        return self.stacked()
+
+    def push(self, obs: np.ndarray) -> np.ndarray:
+        """Append one observation per row; returns the stacked history."""
+        if self._frames is None or self._frames.shape[0] != obs.shape[0]:
+            return self.start(obs)
+        self._frames[:, :-1] = self._frames[:, 1:]
+        self._frames[:, -1] = obs
+        return self.stacked()
+
+    def stacked(self) -> np.ndarray:
+        frames = self._frames[:, ::-1]  # newest first
+        parts = [frames[:, 0]]
+        parts += [frames[:, k] - frames[:, k + 1] for k in range(self.history - 1)]
+        return np.concatenate(parts, axis=1)
+
+
+class PressureRateVecEnv(VecEnvWrapper):
+    """An SB3 ``VecEnv`` of braking cars taking rate actions (module docstring). Reward and
+    info are the wrapped env's; the agent's observation is the wrapped env's, mapped by
+    ``obs_scale`` when one is given, with its last ``history - 1`` changes
+    (:class:`ObservationHistory`); the raw one sets the pressure."""
+
+    def __init__(self, venv, max_step: float, obs_scale: ObservationScale | None = None,
+                 history: int = 1) -> None:
+        low, high = venv.observation_space.low, venv.observation_space.high
+        if obs_scale is not None:
+            low, high = obs_scale(low), obs_scale(high)
+        self.frames = ObservationHistory(history)
+        spread = np.tile(high - low, history - 1)
+        observation_space = spaces.Box(np.concatenate([low, -spread]),
+                                       np.concatenate([high, spread]), dtype=np.float32)
+        super().__init__(venv, observation_space=observation_space)
+        self.max_step = check_max_step(max_step)
+        self.obs_scale = obs_scale
+        self._obs: np.ndarray | None = None
+
+    @property
+    def raw_observation(self) -> np.ndarray:
+        """The wrapped env's last observation (what a controller of the plain env sees)."""
+        if self._obs is None:
+            raise RuntimeError("PressureRateVecEnv: call reset() first")
+        return self._obs
+
+    def _scaled(self, obs: np.ndarray) -> np.ndarray:
+        return obs if self.obs_scale is None else self.obs_scale(obs)
+
+    def reset(self):
+        self._obs = self.venv.reset()
+        return self.frames.start(self._scaled(self._obs))
+
+    def step_async(self, actions: np.ndarray) -> None:
+        if self._obs is None:
+            raise RuntimeError("PressureRateVecEnv: call reset() before step()")
+        self.venv.step_async(pressure_action(self._obs, actions, self.max_step))
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._obs = obs  # after an autoreset: the new episode's first observation
+        done = np.flatnonzero(dones)
+        if done.size:
+            last = obs.copy()
+            for i in done:
+                last[i] = infos[i]["terminal_observation"]
+            ended = self.frames.push(self._scaled(last))
+            for i in done:
+                infos[i]["terminal_observation"] = ended[i]
+            return self.frames.start(self._scaled(obs), done), rewards, dones, infos
+        return self.frames.push(self._scaled(obs)), rewards, dones, infos
+
+
+class RatePolicy:
+    """An SB3 model trained on rate actions, seen as a policy of the plain env: its
+    ``predict`` takes the env's observations (one or a batch), builds what the network saw
+    in training (scaling, history: cleared where ``episode_start`` is True or by
+    :meth:`reset`) and returns pressure actions."""
+
+    def __init__(self, model, max_step: float, obs_scale: ObservationScale | None = None,
+                 history: int = 1) -> None:
+        self.model = model
+        self.max_step = check_max_step(max_step)
+        self.obs_scale = obs_scale
+        self.frames = ObservationHistory(history)
+        self._started = False
+
+    def reset(self) -> None:
+        """Forget the history (call at the start of each episode of a single env)."""
+        self._started = False
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation, dtype=np.float32)
+        rows = obs.reshape(-1, obs.shape[-1])
+        scaled = rows if self.obs_scale is None else self.obs_scale(rows)
+        if not self._started:
+            seen = self.frames.start(scaled)
+            self._started = True
+        elif episode_start is not None and np.any(episode_start):
+            self.frames.push(scaled)
+            seen = self.frames.start(scaled, np.flatnonzero(np.reshape(episode_start, -1)))
+        else:
+            seen = self.frames.push(scaled)
+        rate, state = self.model.predict(seen, state=state, episode_start=episode_start,
+                                         deterministic=deterministic)
+        action = pressure_action(rows, rate, self.max_step)
+        return (action[0] if obs.ndim == 1 else action), state
+
+
+@dataclass(frozen=True)
+class RateInterface:
+    """How a rate agent meets the env: ``max_step``, the input scaling and the history.
+    Saved with the model (``to_dict``) so that :func:`agents.pretrained.as_env_policy`
+    rebuilds the same :class:`RatePolicy`."""
+
+    max_step: float
+    obs_scale: ObservationScale | None = None
+    history: int = 1
+
+    def __post_init__(self) -> None:
+        check_max_step(self.max_step)
+        ObservationHistory(self.history)  # validates
+
+    def wrap(self, venv) -> PressureRateVecEnv:
+        """The training VecEnv: ``venv`` taking rate actions, seen through this interface."""
+        return PressureRateVecEnv(venv, self.max_step, self.obs_scale, self.history)
+
+    def policy(self, model) -> RatePolicy:
+        """``model`` as a policy of the plain env."""
+        return RatePolicy(model, self.max_step, self.obs_scale, self.history)
+
+    def to_dict(self) -> dict:
+        scale = None if self.obs_scale is None else self.obs_scale.to_dict()
+        return {"max_step": self.max_step, "obs_scale": scale, "history": self.history}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> RateInterface:
+        scale = data.get("obs_scale")
+        return cls(data["max_step"], None if scale is None else ObservationScale(**scale),
+                   data.get("history", 1))

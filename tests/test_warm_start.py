@@ -1,0 +1,45 @@
+"""Warm start (train.warm_start): returns, the recorded expert, the regression."""
+
+import numpy as np
+from stable_baselines3 import PPO
+
+from agents.pressure_rate import ObservationScale, RateInterface
+from train.train import make_env, training_groups
+from train.warm_start import discounted_returns, fit_policy, record_expert
+
+GROUPS = training_groups(["parameter_based"], {"v0": (8.0, 12.0)})
+
+
+def test_discounted_returns_restart_at_episode_ends_and_mask_cut_episodes():
+    rewards = np.array([[1.0], [1.0], [1.0], [1.0], [1.0]])
+    dones = np.array([[False], [True], [False], [False], [False]])
+    ret, mask = discounted_returns(rewards, dones, gamma=0.5, horizon=2)
+    np.testing.assert_allclose(ret[:, 0], [1.5, 1.0, 1.75, 1.5, 1.0])
+    # the first episode ended: complete; the second is cut: its last 2 steps are dropped
+    assert mask[:, 0].tolist() == [True, True, True, False, False]
+
+
+def test_expert_rates_reproduce_the_controller_through_the_interface():
+    interface = RateInterface(0.05, ObservationScale([0.3] * 5, [0.2] * 5), history=2)
+    env = make_env(GROUPS, 4, seed=0)
+    obs, rates, rewards, dones = record_expert(env, interface, "slip_tracking", 400)
+    assert obs.shape == (400, 4, 10) and rates.shape == (400, 4)
+    assert np.all(np.abs(rates) <= 1.0) and np.isfinite(rewards).all()
+    # after the first build-up the slip tracker's steps are small: the rate is not clipped
+    assert np.mean(np.abs(rates[50:]) < 1.0) > 0.95
+    assert dones.any()  # short stops: episodes end and restart within the recording
+
+
+def test_fit_policy_brings_the_actor_to_the_expert():
+    interface = RateInterface(0.05, ObservationScale([0.3, 0.3, 0.3, 0.15, 0.1],
+                                                     [0.2, 0.2, 0.2, 0.05, 0.05]))
+    env = make_env(GROUPS, 4, seed=0)
+    obs, rates, rewards, dones = record_expert(env, interface, "slip_tracking", 300)
+    ret, mask = discounted_returns(rewards, dones, 0.99, 100)
+    model = PPO("MlpPolicy", interface.wrap(make_env(GROUPS, 4, seed=1)), seed=0,
+                device="cpu", policy_kwargs={"net_arch": [32, 32]})
+    before = fit_policy(model, obs, rates, ret, mask, epochs=0)
+    after = fit_policy(model, obs, rates, ret, mask, epochs=60, batch_size=256)
+    assert after["actor_mse"] < 0.2 * before["actor_mse"]
+    assert after["critic_mse"] < before["critic_mse"]
+    assert after["samples"] == 1200

@@ -1,0 +1,72 @@
+"""Ship a trained model as a package policy, with its card.
+
+    python -m train.ship runs/ppo_s0/final_model.zip --name ppo
+        --command "python -m train train --algo ppo --seed 0 --timesteps 3000000 --out runs/ppo_s0"
+
+Copies the model to ``agents/policies/<name>.zip`` and writes ``<name>.json``: the
+algorithm, the command that reproduces it, its training steps and wall-clock time (from
+the run folder's ``run.json`` and ``timing.json`` when present), and its standard-suite
+figures measured here: per friction model mean and worst distance ratio and locked
+fraction, and the stopping distance of every scenario (tests recompute one of them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+from agents.pretrained import POLICIES_DIR
+
+from .evaluate import evaluate, load_policy, summarize
+
+
+def ship(model: Path, name: str, command: str) -> dict:
+    """Copy ``model`` into the package as ``name`` and write its card; returns the card."""
+    if not model.is_file():
+        raise ValueError(f"model {str(model)!r} does not exist")
+    policy = load_policy(str(model), None)
+    algo = type(getattr(policy, "model", policy)).__name__.lower()
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = evaluate([str(model)], "standard", Path(tmp), plots=False)
+    summary = {s["friction_model"]: {"mean_ratio": s["mean_ratio"], "worst_ratio": s["worst_ratio"],
+                                     "locked_fraction": s["locked_fraction"]}
+               for s in summarize(rows)}
+    run_dir = model.parent if (model.parent / "run.json").exists() else model.parent.parent
+    run = json.loads((run_dir / "run.json").read_text()) if (run_dir / "run.json").exists() else {}
+    card = {
+        "name": name, "algo": algo, "command": command, "source": model.name,
+        "timesteps": run.get("timesteps"), "hyperparams": run.get("hyperparams"),
+        "rate_interface": run.get("rate_interface"),
+        "standard_suite": summary,
+        "scenario_distance_m": {r["scenario"]: r["stopping_distance_m"] for r in rows},
+    }
+    timing = run_dir / "timing.json"
+    if timing.exists():
+        card["training"] = json.loads(timing.read_text())
+    POLICIES_DIR.mkdir(exist_ok=True)
+    shutil.copyfile(model, POLICIES_DIR / f"{name}.zip")
+    (POLICIES_DIR / f"{name}.json").write_text(json.dumps(card, indent=2) + "\n")
+    return card
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m train.ship")
+    parser.add_argument("model", type=Path)
+    parser.add_argument("--name", required=True)
+    parser.add_argument("--command", required=True, help="the command that trained it")
+    args = parser.parse_args(argv)
+    try:
+        card = ship(args.model, args.name, args.command)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(json.dumps(card["standard_suite"], indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,115 @@
+"""Warm start: fit a fresh PPO policy to a classical controller before reinforcement.
+
+The controller (by default the slip-tracking baseline) brakes the training groups through
+the same rate interface as the agent, so that the states it visits are the agent's::
+
+    u_expert = clip((P_controller - P_applied) / (max_step * p_max), -1, 1)
+
+Then, by plain regression on what was recorded,
+
+* the actor's mean action is fitted to ``u_expert`` (mean squared error), and
+* the critic to the discounted return of the recorded rewards (episodes cut by the end of
+  the recording are dropped for their last ``horizon`` steps, where the missing tail
+  would bias the return by more than ``gamma**horizon``).
+
+PPO then starts from the baseline's behaviour and a value function that knows it,
+instead of from a random policy whose first stops lock the wheel or barely brake.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.controllers import make_controller
+from agents.pressure_rate import RateInterface
+
+
+def record_expert(groups_env, interface: RateInterface, controller: str, steps: int):
+    """Run ``controller`` on the raw VecEnv ``groups_env`` through ``interface``; returns
+    the agent's observations, the expert's rate actions, rewards and dones, each (T, N)."""
+    env = interface.wrap(groups_env)
+    expert = make_controller(controller, groups_env.groups[0])  # p_max, control_dt: shared
+    seen = env.reset()
+    obs_log, act_log, rew_log, done_log = [], [], [], []
+    dones = np.ones(env.num_envs, dtype=bool)
+    for _ in range(steps):
+        raw = env.raw_observation
+        action, _ = expert.predict(raw, episode_start=dones)
+        level = (action[:, 0].astype(np.float64) + 1.0) * 0.5  # P_controller / p_max
+        rate = np.clip((level - raw[:, 4]) / interface.max_step, -1.0, 1.0)
+        obs_log.append(seen)
+        act_log.append(rate.astype(np.float32))
+        seen, rewards, dones, _ = env.step(rate.reshape(-1, 1))
+        rew_log.append(rewards)
+        done_log.append(dones)
+    return np.stack(obs_log), np.stack(act_log), np.stack(rew_log), np.stack(done_log)
+
+
+def discounted_returns(rewards: np.ndarray, dones: np.ndarray, gamma: float,
+                       horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """Returns ``G_t = r_t + gamma*G_(t+1)`` (reset where an episode ended) of arrays
+    (T, N), and the mask of the steps whose return is complete enough to fit: every step
+    of an episode that ended within the recording, and the others but their last
+    ``horizon`` steps."""
+    T = rewards.shape[0]
+    ret = np.zeros_like(rewards, dtype=np.float64)
+    acc = np.zeros(rewards.shape[1])
+    for t in range(T - 1, -1, -1):
+        acc = rewards[t] + gamma * acc * (~dones[t])
+        ret[t] = acc
+    ended_after = np.zeros_like(dones)  # an episode end lies at or after t
+    seen_end = np.zeros(rewards.shape[1], dtype=bool)
+    for t in range(T - 1, -1, -1):
+        seen_end |= dones[t]
+        ended_after[t] = seen_end
+    mask = ended_after.copy()
+    mask[: max(T - horizon, 0)] = True
+    return ret, mask
+
+
+def fit_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,
+               mask: np.ndarray, epochs: int = 10, batch_size: int = 2048,
+               learning_rate: float = 1e-3, seed: int = 0) -> dict:
+    """Regress the actor's mean on ``actions`` and the critic on ``returns`` (masked);
+    returns the final mean squared errors."""
+    import torch as th
+
+    policy = model.policy
+    x = th.as_tensor(obs.reshape(-1, obs.shape[-1]), dtype=th.float32)
+    u = th.as_tensor(actions.reshape(-1, 1), dtype=th.float32)
+    g = th.as_tensor(returns.reshape(-1, 1), dtype=th.float32)
+    m = th.as_tensor(mask.reshape(-1), dtype=th.bool)
+    params = [p for n, p in policy.named_parameters() if n != "log_std"]
+    optimizer = th.optim.Adam(params, lr=learning_rate)
+    rng = np.random.default_rng(seed)
+    for _ in range(epochs):
+        order = th.as_tensor(rng.permutation(x.shape[0]))
+        for start in range(0, x.shape[0], batch_size):
+            idx = order[start : start + batch_size]
+            features = policy.extract_features(x[idx], policy.pi_features_extractor)
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            value = policy.predict_values(x[idx])
+            keep = m[idx]
+            loss = th.mean((mean - u[idx]) ** 2)
+            if keep.any():
+                loss = loss + th.mean((value[keep] - g[idx][keep]) ** 2)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    with th.no_grad():
+        features = policy.extract_features(x, policy.pi_features_extractor)
+        mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+        value = policy.predict_values(x)
+        return {"actor_mse": float(th.mean((mean - u) ** 2)),
+                "critic_mse": float(th.mean((value[m] - g[m]) ** 2)),
+                "samples": int(x.shape[0])}
+
+
+def warm_start(model, groups_env, interface: RateInterface,
+               controller: str = "slip_tracking", steps: int = 2000, epochs: int = 10,
+               seed: int = 0) -> dict:
+    """Record ``controller`` for ``steps`` periods and fit ``model`` to it (module doc)."""
+    obs, actions, rewards, dones = record_expert(groups_env, interface, controller, steps)
+    horizon = int(np.ceil(np.log(1e-2) / np.log(model.gamma)))
+    returns, mask = discounted_returns(rewards, dones, model.gamma, horizon)
+    return fit_policy(model, obs, actions, returns, mask, epochs=epochs, seed=seed)
