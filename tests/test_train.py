@@ -21,6 +21,7 @@ QuarterCarBraking-v0:
   max_pressure_step: 0.05
   scale_observations: true
   obs_history: 2
+  warm_start: {controller: slip_tracking, steps: 50, epochs: 1}
   n_steps: 32
   batch_size: 96
   n_epochs: 2
@@ -56,6 +57,10 @@ def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_c
     assert interface.max_step == 0.05 and interface.history == 2
     assert interface.obs_scale is not None and model.observation_space.shape == (10,)
     assert isinstance(as_env_policy(model), RatePolicy)
+    warm = json.loads((out / "warm_start.json").read_text())
+    assert warm["samples"] == 50 * 12 and warm["actor_mse"] < 1.0
+    timing = json.loads((out / "timing.json").read_text())
+    assert timing["steps"] >= 768 and timing["steps_per_s"] > 0
     assert json.loads((out / "run.json").read_text())["rate_interface"] == model.rate_interface
     row, _ = run_episode(str(final), Scenario("t", "parameter_based", 1.0, 10.0), seed=0)
     assert row["terminated"] or row["stopping_time_s"] > 0

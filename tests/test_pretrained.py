@@ -1,0 +1,62 @@
+"""The shipped policy (issue 6): loads in one call, drives the plain env, beats full
+pressure, and its card matches what the suite measures."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs
+from agents import load_pretrained, pretrained_names
+from agents.pretrained import pretrained_card
+from train.evaluate import run_episode, unique_labels
+from train.scenarios import get_suite
+
+
+def test_the_ppo_policy_is_shipped_with_its_card():
+    assert "ppo" in pretrained_names()
+    card = pretrained_card("ppo")
+    assert card["algo"] == "ppo" and "python -m train train" in card["command"]
+    assert set(card["standard_suite"]) >= {"lugre_dynamic", "lugre_pseudo_static",
+                                           "parameter_based", "all"}
+
+
+def test_unknown_name_is_a_clear_error():
+    with pytest.raises(ValueError, match="no shipped policy 'sac9'; available:"):
+        load_pretrained("sac9")
+
+
+def test_shipped_policy_drives_single_and_batched_observations():
+    policy = load_pretrained("ppo")
+    env = gym.make(envs.ENV_ID, friction_model="parameter_based", theta=1.0, v0=20.0)
+    obs, _ = env.reset(seed=0)
+    policy.reset()
+    action, _ = policy.predict(obs, deterministic=True)
+    assert action.shape == (1,) and env.action_space.contains(action)
+    batch, _ = policy.predict(np.stack([obs, obs]), episode_start=np.ones(2, bool))
+    assert batch.shape == (2, 1)
+    np.testing.assert_allclose(batch[0], action)
+
+
+@pytest.mark.parametrize("scenario", get_suite("quick"), ids=lambda s: s.name)
+def test_shipped_policy_beats_full_pressure_without_locking(scenario):
+    learned, _ = run_episode("pretrained:ppo", scenario, seed=0)
+    full, _ = run_episode("full_pressure", scenario, seed=0)
+    assert learned["terminated"]
+    assert learned["stopping_distance_m"] < full["stopping_distance_m"]
+    assert learned["locked_fraction"] < 0.01 < full["locked_fraction"]
+    assert learned["distance_ratio"] < 1.1  # within 10 % of the ideal-slip stop
+
+
+def test_card_figures_are_what_the_suite_gives_for_one_scenario():
+    """The card's per-scenario distances were measured by the evaluation command: one of
+    them is recomputed here (deterministic policy, seeded scenario)."""
+    card = pretrained_card("ppo")
+    name, expected = next(iter(card["scenario_distance_m"].items()))
+    k, scenario = next((k, s) for k, s in enumerate(get_suite("standard")) if s.name == name)
+    row, _ = run_episode("pretrained:ppo", scenario, seed=k)
+    assert row["stopping_distance_m"] == pytest.approx(expected, rel=1e-6)
+
+
+def test_labels_tell_shipped_and_saved_models_apart():
+    assert unique_labels(["pretrained:ppo", "a/best_model.zip", "b/best_model.zip"]) == [
+        "shipped_ppo", "a/best_model", "b/best_model"]
