@@ -8,7 +8,7 @@ compiled call per group and step) or ``DummyVecEnv`` of ``gymnasium.make`` singl
 Prints environment steps per second, the ratio, and the share of wall-clock spent in
 the environment (reset and step calls, timed by a wrapper) against the learner.
 
-    python benchmarks/bench_training.py [--rollouts 4]
+    python benchmarks/bench_training.py [--rollouts 4] [--n-envs 48 192]
 """
 
 from __future__ import annotations
@@ -59,12 +59,15 @@ def dummy_env(groups: list[dict], n_envs: int, seed: int) -> DummyVecEnv:
     return env
 
 
-def run(kind: str, rollouts: int, seed: int = 0) -> dict:
+def run(kind: str, rollouts: int, n_envs: int | None = None, seed: int = 0) -> dict:
     params = load_hyperparams("ppo")
     groups = training_groups(BUILTIN_MODELS, params.pop("env_kwargs", {}))
-    n_envs = params.pop("n_envs")
+    yaml_envs = params.pop("n_envs")
+    n_envs = yaml_envs if n_envs is None else n_envs
+    params["batch_size"] = params["batch_size"] * n_envs // yaml_envs  # same minibatch count
     policy = params.pop("policy")
     interface = rate_interface(params, groups, n_envs, seed)
+    params.pop("warm_start", None)  # a one-off fit before training: not throughput
     base = make_env(groups, n_envs, seed) if kind == "batched" else dummy_env(groups, n_envs,
                                                                               seed)
     timed = TimedVecEnv(base)
@@ -76,21 +79,25 @@ def run(kind: str, rollouts: int, seed: int = 0) -> dict:
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
-    return {"kind": kind, "steps": steps, "wall_s": wall, "steps_per_s": steps / wall,
+    return {"kind": kind, "n_envs": env.num_envs, "steps": steps, "wall_s": wall, "steps_per_s": steps / wall,
             "env_share": timed.seconds / wall}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--rollouts", type=int, default=4)
+    parser.add_argument("--n-envs", type=int, nargs="+", default=[48],
+                        help="cars (default: the YAML's 48); more show how the gap grows")
     args = parser.parse_args()
-    rows = [run("batched", args.rollouts), run("dummy", args.rollouts)]
-    print(f"{'vec env':<10} {'steps':>8} {'wall [s]':>9} {'steps/s':>9} {'env share':>10}")
-    for r in rows:
-        print(f"{r['kind']:<10} {r['steps']:>8} {r['wall_s']:>9.1f} {r['steps_per_s']:>9.0f} "
-              f"{r['env_share']:>9.0%}")
-    print(f"batched / DummyVecEnv training throughput: "
-          f"{rows[0]['steps_per_s'] / rows[1]['steps_per_s']:.2f} x")
+    print(f"{'vec env':<10} {'cars':>5} {'steps':>8} {'wall [s]':>9} {'steps/s':>9} "
+          f"{'env share':>10}")
+    for n in args.n_envs:
+        rows = [run("batched", args.rollouts, n), run("dummy", args.rollouts, n)]
+        for r in rows:
+            print(f"{r['kind']:<10} {r['n_envs']:>5} {r['steps']:>8} {r['wall_s']:>9.1f} "
+                  f"{r['steps_per_s']:>9.0f} {r['env_share']:>9.0%}")
+        print(f"  {n} cars: batched / DummyVecEnv training throughput "
+              f"{rows[0]['steps_per_s'] / rows[1]['steps_per_s']:.2f} x")
 
 
 if __name__ == "__main__":
