@@ -79,8 +79,8 @@ def run(kind: str, rollouts: int, n_envs: int | None = None, seed: int = 0) -> d
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
-    return {"kind": kind, "n_envs": env.num_envs, "steps": steps, "wall_s": wall, "steps_per_s": steps / wall,
-            "env_share": timed.seconds / wall}
+    return {"kind": kind, "n_envs": env.num_envs, "steps": steps, "wall_s": wall,
+            "steps_per_s": steps / wall, "env_share": timed.seconds / wall}
 
 
 def main() -> None:

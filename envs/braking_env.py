@@ -98,7 +98,8 @@ class QuarterCarBrakingEnv(gym.Env):
     naming the key, the value and what is allowed.
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version (the ``energy`` reward term, weight 0 by default, was added
+      before the first release).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}

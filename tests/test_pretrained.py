@@ -60,3 +60,13 @@ def test_card_figures_are_what_the_suite_gives_for_one_scenario():
 def test_labels_tell_shipped_and_saved_models_apart():
     assert unique_labels(["pretrained:ppo", "a/best_model.zip", "b/best_model.zip"]) == [
         "shipped_ppo", "a/best_model", "b/best_model"]
+
+
+def test_demo_runs_on_the_shipped_policy(tmp_path, capsys):
+    from train.__main__ import main
+
+    assert main(["demo", "--pretrained", "--suite", "quick", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "| friction_model | full_pressure | rule_based | shipped_ppo | slip_tracking |" in out
+    assert (tmp_path / "evaluation" / "distance_ratio.png").exists()
+    assert main(["demo", "--timesteps", "0", "--out", str(tmp_path / "x")]) == 2
