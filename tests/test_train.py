@@ -87,6 +87,8 @@ def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_c
     (["--algo", "ppo", "--seed", "0", "--timesteps", "10", "--resume", "nope.zip"],
      "does not exist"),
     (["--algo", "ppo", "--seed", "0", "--timesteps", "0"], "--timesteps must be >= 1"),
+    (["--algo", "ppo", "--seed", "0", "--timesteps", "9", "--torch-threads", "0"],
+     "--torch-threads must be >= 1"),
 ])
 def test_bad_arguments_give_a_clear_error_and_exit_code(tmp_path, capsys, argv, match):
     assert main(["train", *argv, "--out", str(tmp_path / "x")]) == 2

@@ -30,6 +30,8 @@ def main(argv=None) -> int:
     tr.add_argument("--resume", type=Path, help="checkpoint .zip to continue from")
     tr.add_argument("--checkpoint-freq", type=int, default=100_000)
     tr.add_argument("--eval-freq", type=int, default=100_000)
+    tr.add_argument("--torch-threads", type=int, default=1,
+                    help="torch CPU threads (default 1: fastest here, and reproducible)")
     de = sub.add_parser("demo", help="train a small PPO policy and compare it with the "
                         "baselines (the main job)")
     de.add_argument("--timesteps", type=int, default=400_000)
@@ -58,7 +60,8 @@ def main(argv=None) -> int:
             path = train(args.algo, args.seed, args.timesteps, args.out, config=args.config,
                          env_kwargs=parse_env_kwargs(args.env_kwargs),
                          models=args.models or BUILTIN_MODELS, resume=args.resume,
-                         checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq)
+                         checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq,
+                         torch_threads=args.torch_threads)
             print(f"saved {path}")
     except (ValueError, TypeError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -130,9 +130,12 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
 def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None = None,
           env_kwargs: dict | None = None, models=BUILTIN_MODELS, resume: Path | None = None,
           checkpoint_freq: int = 100_000, eval_freq: int = 100_000,
-          n_eval_episodes: int = 12) -> Path:
-    """Train (or resume) and return the path of the final model."""
+          n_eval_episodes: int = 12, torch_threads: int = 1) -> Path:
+    """Train (or resume) and return the path of the final model. ``torch_threads``: 1 by
+    default, which is both the fastest for these small networks on a few cores and
+    bit-reproducible for a given seed."""
     import stable_baselines3 as sb3
+    import torch
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecMonitor
 
@@ -143,6 +146,9 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
             raise ValueError(f"unknown friction model {m!r}; valid: {list(BUILTIN_MODELS)}")
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
+    if torch_threads < 1:
+        raise ValueError(f"--torch-threads must be >= 1, got {torch_threads}")
+    torch.set_num_threads(torch_threads)
     params = load_hyperparams(algo, config)
     env_kwargs = {**params.pop("env_kwargs", {}), **(env_kwargs or {})}
     resolve_config(env_kwargs)  # the YAML's entries are checked like --env-kwargs
@@ -199,12 +205,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     (out / "timing.json").write_text(json.dumps({
         "steps": model.num_timesteps - steps_before, "wall_s": round(wall, 1),
         "steps_per_s": round((model.num_timesteps - steps_before) / max(wall, 1e-9)),
-        "cpu_count": os.cpu_count(), "torch_threads": torch_threads(),
+        "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
     }, indent=2))
     return final
 
-
-def torch_threads() -> int:
-    import torch
-
-    return torch.get_num_threads()
