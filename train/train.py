@@ -155,12 +155,12 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     groups = training_groups(models, env_kwargs)
     n_envs = int(params.pop("n_envs", 8))
     cls = getattr(sb3, algo.upper())
-    saved = None
+    model = None
     if resume is not None:
         if not Path(resume).is_file():
             raise ValueError(f"checkpoint {str(resume)!r} does not exist")
-        saved = cls.load(resume, device="cpu")
-    interface = rate_interface(params, groups, n_envs, seed, saved)
+        model = cls.load(resume, device="cpu", tensorboard_log=str(out / "tb"))
+    interface = rate_interface(params, groups, n_envs, seed, model)
     warm = params.pop("warm_start", None)
     if warm is not None and (interface is None or algo != "ppo"):
         raise ValueError("warm_start needs PPO with rate actions (max_pressure_step)")
@@ -174,8 +174,8 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     }, indent=2, default=str))
     env = VecMonitor(make_env(groups, n_envs, seed, interface))
     eval_env = VecMonitor(make_env(groups, len(groups), seed + 10_000, interface))
-    if resume is not None:
-        model = cls.load(resume, env=env, device="cpu", tensorboard_log=str(out / "tb"))
+    if model is not None:
+        model.set_env(env)  # the resumed checkpoint continues on the new cars
     else:
         policy = params.pop("policy", "MlpPolicy")
         model = cls(policy, env, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
