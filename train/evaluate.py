@@ -83,11 +83,14 @@ def unique_labels(specs: list[str]) -> list[str]:
 
 
 def run_episode(policy_spec: str, scenario: Scenario, seed: int,
-                label: str | None = None) -> tuple[dict, dict]:
+                label: str | None = None, policy=None) -> tuple[dict, dict]:
     """One episode; returns its metrics row (policy named ``label``, by default
-    :func:`policy_label`) and its traces (arrays per signal)."""
+    :func:`policy_label`) and its traces (arrays per signal). ``policy``: an already
+    loaded learned policy of ``policy_spec`` (reset here), instead of loading it again;
+    controllers are always made for the episode's env."""
     env = gym.make(envs.ENV_ID, **scenario.config())
-    policy = load_policy(policy_spec, env)
+    if policy is None or policy_spec in CONTROLLERS:
+        policy = load_policy(policy_spec, env)
     if hasattr(policy, "reset"):
         policy.reset()
     obs, info = env.reset(seed=seed)
@@ -242,9 +245,11 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
         writer = csv.DictWriter(fh, fieldnames=RESULT_COLUMNS)
         writer.writeheader()
         labels = dict(zip(policies, unique_labels(policies), strict=True))
+        learned = {p: load_policy(p, None) for p in policies if p not in CONTROLLERS}
         jobs = [(p, k, s) for p in policies for k, s in enumerate(scenarios)]
         for policy, k, scenario in tqdm(jobs, desc=f"evaluate {suite}", unit="episode"):
-            row, trace = run_episode(policy, scenario, seed + k, labels[policy])
+            row, trace = run_episode(policy, scenario, seed + k, labels[policy],
+                                     learned.get(policy))
             writer.writerow(row)
             fh.flush()
             rows.append(row)
