@@ -123,7 +123,7 @@ class _LinearModel:
 def test_rate_policy_on_the_plain_env_replays_training_on_the_wrapper():
     """What the network sees through RatePolicy on the plain env (history 3, scaled) is
     what it saw on the training wrapper: both runs give the same trajectory, autoresets
-    included, and the wrapper's terminal observation ends with the last frame."""
+    included, and the wrapper's terminal observation starts with the last frame."""
     n, steps, max_step, history = 2, 900, 0.05, 3
     scale = ObservationScale([0.4, 0.4, 0.4, 0.2, 0.1], [0.2, 0.3, 0.2, 0.05, 0.05])
     wrapped = PressureRateVecEnv(make_sb3_vec_env(n, seed=5, **SHORT), max_step, scale,
