@@ -75,6 +75,11 @@ class ObservationScale:
         return {"center": self.center.tolist(), "scale": self.scale.tolist()}
 
 
+def scaled(obs: np.ndarray, obs_scale: ObservationScale | None) -> np.ndarray:
+    """``obs`` mapped by ``obs_scale``, or unchanged when there is none."""
+    return obs if obs_scale is None else obs_scale(obs)
+
+
 class ObservationHistory:
     """The last ``history`` observations ``x_t, x_(t-1), ...`` of each of ``n`` rows, shape
     (n, history * dim): newest first, then the one-step differences
@@ -140,7 +145,7 @@ class PressureRateVecEnv(VecEnvWrapper):
         return self._obs
 
     def _scaled(self, obs: np.ndarray) -> np.ndarray:
-        return obs if self.obs_scale is None else self.obs_scale(obs)
+        return scaled(obs, self.obs_scale)
 
     def reset(self):
         self._obs = self.venv.reset()
@@ -187,15 +192,15 @@ class RatePolicy:
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
         rows = obs.reshape(-1, obs.shape[-1])
-        scaled = rows if self.obs_scale is None else self.obs_scale(rows)
+        rows_seen = scaled(rows, self.obs_scale)
         if not self._started:
-            seen = self.frames.start(scaled)
+            seen = self.frames.start(rows_seen)
             self._started = True
         elif episode_start is not None and np.any(episode_start):
-            self.frames.push(scaled)
-            seen = self.frames.start(scaled, np.flatnonzero(np.reshape(episode_start, -1)))
+            self.frames.push(rows_seen)
+            seen = self.frames.start(rows_seen, np.flatnonzero(np.reshape(episode_start, -1)))
         else:
-            seen = self.frames.push(scaled)
+            seen = self.frames.push(rows_seen)
         rate, state = self.model.predict(seen, state=state, episode_start=episode_start,
                                          deterministic=deterministic)
         action = pressure_action(rows, rate, self.max_step)
