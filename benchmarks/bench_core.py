@@ -21,23 +21,34 @@ import numpy as np
 
 from envs import core
 from envs.friction import BUILTIN_MODELS, make_friction_model
-from envs.simulator import Simulator
+from envs.simulator import Simulator, _entry
 
 V0 = 40.0  # [m/s]
 PRESSURE = 900.0  # [psi] moderate braking: no car stops within the timed periods
 
 
-@nb.njit(cache=True)
-def _repeat(kid, force, fp, has_state, veh, op, plant, obs, cmd, theta, noise, settings, periods):
-    for _ in range(periods):
-        core.advance(kid, force, fp, has_state, veh, op, plant, obs, cmd, theta, noise, settings)
+_REPEATERS: dict = {}
+
+
+def _repeater(model_cls):
+    """A compiled loop of ``periods`` calls of the model's core entry (the Simulator's,
+    with the model bound as a constant)."""
+    if model_cls not in _REPEATERS:
+        run = _entry(model_cls)
+
+        @nb.njit
+        def repeat(fp, veh, op, plant, obs, cmd, theta, noise, settings, periods):
+            for _ in range(periods):
+                run(fp, veh, op, plant, obs, cmd, theta, noise, settings)
+
+        _REPEATERS[model_cls] = repeat
+    return _REPEATERS[model_cls]
 
 
 def time_core(model_name: str, n: int, observer_on: bool, periods: int, repeats: int) -> float:
     """Best-of-``repeats`` seconds per vehicle-period inside the compiled core."""
     sim = Simulator(model_name, n=n)
-    model = sim.model
-    force = model.compiled()[1]
+    repeat = _repeater(type(sim.model))
     settings = sim._settings.copy()
     settings[core.S_OBSERVER] = 1.0 if observer_on else 0.0
     cmd = np.full(n, PRESSURE)
@@ -45,10 +56,7 @@ def time_core(model_name: str, n: int, observer_on: bool, periods: int, repeats:
     for _ in range(repeats + 1):  # the first run compiles
         sim.reset(v0=V0)
         args = (
-            model.kernel_id,
-            force,
             sim._fp,
-            model.has_state,
             sim._veh,
             sim._op,
             sim.plant,
@@ -59,7 +67,7 @@ def time_core(model_name: str, n: int, observer_on: bool, periods: int, repeats:
             settings,
         )
         t0 = time.perf_counter()
-        _repeat(*args, periods)
+        repeat(*args, periods)
         best = min(best, time.perf_counter() - t0)
         assert not np.any(sim.stopped)
     return best / (periods * n)

@@ -12,20 +12,23 @@ import types
 from envs.friction import lugre
 from envs.friction.parameter_based import parameter_based_terms
 
+_MATH = {"vexp": math.exp, "vexpm1": math.expm1, "vlog": math.log}  # for envs.vecmath
 
-def _pure(dispatcher, **compiled_callees):
-    """The Python source of a numba function, with its compiled callees replaced by their
+
+def _pure(dispatcher, **callees):
+    """The Python source of a numba function, with its compiled callees replaced by
     Python versions (so that no call goes through numba's dispatcher)."""
     f = dispatcher.py_func
-    names = {k: v.py_func for k, v in compiled_callees.items()}
-    return types.FunctionType(f.__code__, {**f.__globals__, **names}, f.__name__)
+    scope = {**f.__globals__, **_MATH, **callees}
+    return types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__)
 
 
 _GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
-_DYNAMIC = _pure(lugre.lugre_dynamic_terms, stribeck=lugre.stribeck)
+_STRIBECK = _pure(lugre.stribeck)
+_DYNAMIC = _pure(lugre.lugre_dynamic_terms, stribeck=_STRIBECK)
 _TERMS = {
-    "lugre_pseudo_static": _pure(lugre.pseudo_static_terms, stribeck=lugre.stribeck),
-    "parameter_based": parameter_based_terms.py_func,
+    "lugre_pseudo_static": _pure(lugre.pseudo_static_terms, stribeck=_STRIBECK),
+    "parameter_based": _pure(parameter_based_terms),
 }
 
 

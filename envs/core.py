@@ -32,10 +32,14 @@ import math
 
 import numba as nb
 import numpy as np
+from numba import literally
+from numba.core import types
+from numba.extending import overload
 
 from observer.kernel import (
     E_Y,
     MU_HAT,
+    N_OBS,
     NU,
     NU_EQ,
     OMEGA_HAT,
@@ -49,9 +53,10 @@ from .friction.base import (
     KERNEL_LUGRE_DYNAMIC,
     KERNEL_PARAMETER_BASED,
     KERNEL_PSEUDO_STATIC,
+    KERNEL_USER,
     V_EPS,
 )
-from .friction.lugre import lugre_dynamic_terms, pseudo_static_terms
+from .friction.lugre import _ALPHA, lugre_dynamic_terms, pseudo_static_terms
 from .friction.parameter_based import parameter_based_terms
 
 # Columns of the plant state array ``plant[N, N_PLANT]``.
@@ -68,29 +73,38 @@ _D_Z = 1e-9  # [m] finite-difference step in z for user models with state
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _friction(kid, force, fp, work, has_state, vr, v, z, theta, want):
-    """``(mu, dz/dt, dmu/dvr, dmu/dz, d(dz/dt)/dvr, d(dz/dt)/dz)`` of the model; the
-    derivatives only when ``want``. Static models: ``slip = vr/max(v, V_EPS)``, odd
-    extension, ``|slip|`` saturated at 1."""
-    if kid == KERNEL_LUGRE_DYNAMIC:
-        return lugre_dynamic_terms(vr, v, z, theta, fp, want)
-    if kid == KERNEL_PSEUDO_STATIC or kid == KERNEL_PARAMETER_BASED:
-        v_eff = max(v, V_EPS)
-        s = vr / v_eff
-        sign = 1.0
-        if s < 0.0:
-            sign = -1.0
-            s = -s
-        saturated = s > 1.0
-        if saturated:
-            s = 1.0
-        if kid == KERNEL_PSEUDO_STATIC:
-            mu, slope = pseudo_static_terms(s, v, theta, fp, want)
-        else:
-            mu, slope = parameter_based_terms(s, v, theta, fp, want)
-        if saturated:
-            slope = 0.0
-        return sign * mu, 0.0, slope / v_eff, 0.0, 0.0, 0.0
+def _slip_of(vr, v):
+    """``(sign, |slip|, saturated, v_eff)`` for a static model: ``slip = vr/max(v,
+    V_EPS)``, odd extension, ``|slip|`` saturated at 1."""
+    v_eff = max(v, V_EPS)
+    s = vr / v_eff
+    sign = 1.0
+    if s < 0.0:
+        sign = -1.0
+        s = -s
+    saturated = s > 1.0
+    if saturated:
+        s = 1.0
+    return sign, s, saturated, v_eff
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent):
+    sign, s, saturated, v_eff = _slip_of(vr, v)
+    mu, slope = pseudo_static_terms(s, v, theta, pt, want, sqrt_exponent)
+    return sign * mu, 0.0, (0.0 if saturated else slope) / v_eff, 0.0, 0.0, 0.0
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _parameter_based_friction(pt, vr, v, theta, want):
+    sign, s, saturated, v_eff = _slip_of(vr, v)
+    mu, slope = parameter_based_terms(s, v, theta, pt, want)
+    return sign * mu, 0.0, (0.0 if saturated else slope) / v_eff, 0.0, 0.0, 0.0
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _user_friction(force, fp, work, has_state, vr, v, z, theta, want):
+    """A user model through its compiled ``force``; derivatives by finite differences."""
     mu = force(vr, v, z, theta, fp, work)
     zdot = work[0]
     if not want:
@@ -104,6 +118,64 @@ def _friction(kid, force, fp, work, has_state, vr, v, z, theta, want):
         mu_z = (force(vr, v, z + _D_Z, theta, fp, work) - mu) / _D_Z
         zdot_z = (work[0] - zdot) / _D_Z
     return mu, zdot, mu_vr, mu_z, zdot_vr, zdot_z
+
+
+def _friction(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent):
+    """``(mu, dz/dt, dmu/dvr, dmu/dz, d(dz/dt)/dvr, d(dz/dt)/dz)`` of the model; the
+    derivatives only when ``want``. Built-in models read their parameters from the tuple
+    ``pt`` (:func:`param_tuple`), user models from the array ``fp``.
+
+    Compiled only (an ``overload``): where ``kid`` is a compile-time constant (the
+    vectorised passes) only that model's formula is compiled, which keeps the loops
+    small enough to vectorise and quick to compile; elsewhere ``kid`` is tested at run
+    time."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(_friction, inline="always", prefer_literal=True)
+def _friction_overload(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent):
+    model = kid.literal_value if isinstance(kid, types.IntegerLiteral) else None
+    if model == KERNEL_LUGRE_DYNAMIC:
+
+        def lugre_dynamic(
+            kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent
+        ):
+            return lugre_dynamic_terms(vr, v, z, theta, pt, want, sqrt_exponent)
+
+        return lugre_dynamic
+    if model == KERNEL_PSEUDO_STATIC:
+
+        def pseudo_static(
+            kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent
+        ):
+            return _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent)
+
+        return pseudo_static
+    if model == KERNEL_PARAMETER_BASED:
+
+        def parameter_based(
+            kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent
+        ):
+            return _parameter_based_friction(pt, vr, v, theta, want)
+
+        return parameter_based
+    if model == KERNEL_USER:
+
+        def user(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent):
+            return _user_friction(force, fp, work, has_state, vr, v, z, theta, want)
+
+        return user
+
+    def any_model(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent):
+        if kid == KERNEL_LUGRE_DYNAMIC:
+            return lugre_dynamic_terms(vr, v, z, theta, pt, want, sqrt_exponent)
+        if kid == KERNEL_PSEUDO_STATIC:
+            return _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent)
+        if kid == KERNEL_PARAMETER_BASED:
+            return _parameter_based_friction(pt, vr, v, theta, want)
+        return _user_friction(force, fp, work, has_state, vr, v, z, theta, want)
+
+    return any_model
 
 
 @nb.njit(cache=True, inline="always")
@@ -126,7 +198,7 @@ def _constants(veh):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _plant_terms(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, want):
+def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, want, sqrt_exponent):
     """Right-hand side of the plant (MODEL.md 2) in ``(v, vr, z)`` and, when ``want``,
     its Jacobian columns for ``vr`` and ``z``::
 
@@ -134,7 +206,7 @@ def _plant_terms(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, want):
     """
     r, inv_r, inv_j, r_fn, g, drag, sigma_w, kb = c
     mu, zdot, mu_vr, mu_z, zdot_vr, zdot_z = _friction(
-        kid, force, fp, work, has_state, vr, v, z, theta, want
+        kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent
     )
     omega = (v - vr) * inv_r
     fv = -drag * v - g * mu  # 4*Fn/m = g on a flat road
@@ -170,22 +242,34 @@ def _solve_w(w, bv, br, bz):
     return bv + c1 * kr + c2 * kz, kr, kz
 
 
-@nb.njit(cache=True, error_model="numpy")
-def plant_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, sqrt_exponent):
     """One ROS2 sub-step of ``h`` [s] from ``(v, vr, z)``, without the lock clamp.
 
     Returns ``(v, vr, z, omega_r_rate)``: the new state and ``d(r*omega)/dt`` [m/s^2] at
     the start (for the lock-event predictor)."""
     fv, fr, fz, _, jv_vr, jr_vr, jz_vr, jv_z, jr_z, jz_z = _plant_terms(
-        kid, force, fp, work, has_state, c, v, vr, z, pb, theta, True
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, True, sqrt_exponent
     )
     gh = _GAMMA * h
     a11, a12, a21, a22 = gh * jr_vr, gh * jr_z, gh * jz_vr, gh * jz_z
     w = (a11, a12, a21, a22, gh * jv_vr, gh * jv_z, 1.0 / ((1.0 - a22) * (1.0 - a11) - a12 * a21))
     k1v, k1r, k1z = _solve_w(w, fv, fr, fz)
     fvs, frs, fzs, _, _, _, _, _, _, _ = _plant_terms(
-        kid, force, fp, work, has_state, c, v + h * k1v, vr + h * k1r, z + h * k1z, pb,
-        theta, False,
+        kid,
+        force,
+        fp,
+        pt,
+        work,
+        has_state,
+        c,
+        v + h * k1v,
+        vr + h * k1r,
+        z + h * k1z,
+        pb,
+        theta,
+        False,
+        sqrt_exponent,
     )
     k2v, k2r, k2z = _solve_w(w, fvs - 2.0 * k1v, frs - 2.0 * k1r, fzs - 2.0 * k1z)
     return (
@@ -197,7 +281,14 @@ def plant_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
+def plant_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h):
+    """:func:`_ros2` as a function of its own (the scalar path's building block)."""
+    literally(kid)
+    return _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, False)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h):
     """:func:`plant_substep` with the lock-up located; returns ``(v, vr, z)``.
 
     A lock-up inside the step is detected when the step ends at ``omega <= 0``, or when
@@ -207,8 +298,9 @@ def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
     kink of the lock costs first-order error at every lock-up, and a step whose second
     stage falls past the kink ends just short of 0 with half the deceleration, which the
     observer would read as a jump in friction."""
+    literally(kid)
     v1, vr1, z1, omega_r_rate = plant_substep(
-        kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h
     )
     omega_r0 = v - vr  # r*omega at the start
     if omega_r0 <= 0.0:  # locked at the start: the right-hand side keeps it or frees it
@@ -219,7 +311,7 @@ def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
         if predicted > 0.0:
             return v1, vr1, z1
         fv_l, fr_l, _, _, _, _, _, _, _, _ = _plant_terms(
-            kid, force, fp, work, has_state, c, v, v, z, pb, theta, False
+            kid, force, fp, pt, work, has_state, c, v, v, z, pb, theta, False, False
         )
         if fr_l != fv_l:  # the brake would not hold a wheel at rest: no lock-up
             return v1, vr1, z1
@@ -227,10 +319,10 @@ def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
     else:
         frac = omega_r0 / (omega_r0 - omega_r1)
     va, _, za, _ = plant_substep(
-        kid, force, fp, work, has_state, c, v, vr, z, pb, theta, frac * h
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, frac * h
     )
     v1, vr1, z1, _ = plant_substep(
-        kid, force, fp, work, has_state, c, va, va, za, pb, theta, (1.0 - frac) * h
+        kid, force, fp, pt, work, has_state, c, va, va, za, pb, theta, (1.0 - frac) * h
     )
     return v1, min(vr1, v1), z1
 
@@ -238,6 +330,174 @@ def wheel_substep(kid, force, fp, work, has_state, c, v, vr, z, pb, theta, h):
 # Entries of the settings vector of :func:`advance`.
 S_LAG, S_N_SUB, S_H, S_V_STOP, S_V_FINE, S_OMEGA_NOISE, S_OBSERVER = range(7)
 _MAX_FINE = 64  # cap on the low-speed subdivision of a sub-step
+
+# Rows of the scratch array ``st[N_ROWS, N]`` that :func:`advance` works on: one column per
+# car (structure of arrays, so that the loops over cars vectorise).
+R_V, R_VR, R_Z, R_X, R_T, R_PB, R_CMD, R_THETA, R_STATUS = range(9)
+N_ROWS = 9
+# R_STATUS of a car after a sub-step's first pass.
+FROZEN, REGULAR, SPECIAL = 0.0, 1.0, 2.0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def car_substep(kid, force, fp, pt, work, has_state, c, st, i, lag, h, v_stop, v_fine):
+    """The general sub-step of car ``i`` (any model, any state), in place in ``st``.
+
+    Below ``v_fine`` the sub-step is split into ``ceil(v_fine/v)`` equal parts: the slip
+    time constant falls in proportion to ``v``. Every part locates lock-ups
+    (:func:`wheel_substep`). When ``v`` crosses ``v_stop`` the state is interpolated to
+    the crossing. Returns whether the car is still moving."""
+    literally(kid)
+    v = st[R_V, i]
+    vr = st[R_VR, i]
+    z = st[R_Z, i]
+    pb = st[R_PB, i] + lag * (st[R_CMD, i] - st[R_PB, i])
+    n_fine = 1 if v >= v_fine else min(int(math.ceil(v_fine / v)), _MAX_FINE)
+    hf = h / n_fine
+    v1, vr1, z1 = v, vr, z
+    for _ in range(n_fine):
+        v1, vr1, z1 = wheel_substep(
+            kid, force, fp, pt, work, has_state, c, v1, vr1, z1, pb, st[R_THETA, i], hf
+        )
+    frac = 1.0
+    moving = v1 > v_stop
+    if not moving:  # stop at the crossing, interpolated within the sub-step
+        frac = (v - v_stop) / (v - v1)
+        v1 = v_stop
+        vr1 = vr + frac * (vr1 - vr)
+        z1 = z + frac * (z1 - z)
+    st[R_X, i] += frac * h * 0.5 * (v + v1)
+    st[R_T, i] += frac * h
+    st[R_V, i] = v1
+    st[R_VR, i] = vr1
+    st[R_Z, i] = z1
+    st[R_PB, i] = pb
+    return moving
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _regular_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
+    """First pass of a sub-step for a built-in model, over all cars, written without
+    branches so that it vectorises: one plain ROS2 step per car.
+
+    A car whose step is regular (above ``v_fine``, no lock-up inside the step, still
+    above ``v_stop`` at its end) is advanced; ``R_STATUS`` marks it ``REGULAR``. Cars at
+    or below ``v_stop`` are ``FROZEN``. The others are left untouched and marked
+    ``SPECIAL``, for :func:`car_substep` (the same arithmetic on regular steps). The
+    LuGre models' Stribeck exponent must be 0.5 here (``sqrt_exponent``)."""
+    for i in range(st.shape[1]):
+        v = st[R_V, i]
+        vr = st[R_VR, i]
+        z = st[R_Z, i]
+        pb_old = st[R_PB, i]
+        pb = pb_old + lag * (st[R_CMD, i] - pb_old)
+        v1, vr1, z1, omega_r_rate = _ros2(
+            kid, force, fp, pt, work, False, c, v, vr, z, pb, st[R_THETA, i], h, True
+        )
+        omega_r0 = v - vr
+        lock_event = (omega_r0 > 0.0) & ((v1 - vr1 <= 0.0) | (omega_r0 + h * omega_r_rate <= 0.0))
+        active = v > v_stop
+        regular = active & (v >= v_fine) & (v1 > v_stop) & (not lock_event)
+        st[R_STATUS, i] = REGULAR if regular else (SPECIAL if active else FROZEN)
+        st[R_X, i] += h * 0.5 * (v + v1) if regular else 0.0
+        st[R_T, i] += h if regular else 0.0
+        st[R_V, i] = v1 if regular else v
+        st[R_VR, i] = min(vr1, v1) if regular else vr
+        st[R_Z, i] = z1 if regular else z
+        st[R_PB, i] = pb if regular else pb_old
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _observer_pass(oc, inv_r, st, obs, noise, k, omega_noise, v_stop):
+    """The observer's sub-step for every car that moved and is still moving, on the
+    wheel speed at the sub-step's end (vectorised: the others keep their values)."""
+    for i in range(st.shape[1]):
+        run = (st[R_STATUS, i] != FROZEN) & (st[R_V, i] > v_stop)
+        omega = (st[R_V, i] - st[R_VR, i]) * inv_r
+        drawn = omega + omega_noise * abs(omega) * noise[i, k]
+        omega_meas = drawn if omega_noise > 0.0 else omega
+        omega_hat, v_hat, nu, nu_eq, mu_hat, e_y = observer_substep(
+            oc,
+            obs[OMEGA_HAT, i],
+            obs[V_HAT, i],
+            obs[NU_EQ, i],
+            obs[MU_HAT, i],
+            omega_meas,
+            st[R_PB, i],
+        )
+        obs[OMEGA_HAT, i] = omega_hat if run else obs[OMEGA_HAT, i]
+        obs[V_HAT, i] = v_hat if run else obs[V_HAT, i]
+        obs[NU, i] = nu if run else obs[NU, i]
+        obs[NU_EQ, i] = nu_eq if run else obs[NU_EQ, i]
+        obs[MU_HAT, i] = mu_hat if run else obs[MU_HAT, i]
+        obs[E_Y, i] = e_y if run else obs[E_Y, i]
+        obs[OMEGA_MEAS, i] = omega_meas if run else obs[OMEGA_MEAS, i]
+
+
+_N_PARAMS = 8  # length of the parameter tuple (the longest built-in vector)
+
+
+@nb.njit(cache=True, inline="always")
+def param_tuple(fp):
+    """The first ``_N_PARAMS`` entries of ``fp`` as a tuple, zero-padded: loop-invariant
+    scalars for the compiler (array entries are reloaded after every store)."""
+    return (
+        fp[0] if fp.size > 0 else 0.0,
+        fp[1] if fp.size > 1 else 0.0,
+        fp[2] if fp.size > 2 else 0.0,
+        fp[3] if fp.size > 3 else 0.0,
+        fp[4] if fp.size > 4 else 0.0,
+        fp[5] if fp.size > 5 else 0.0,
+        fp[6] if fp.size > 6 else 0.0,
+        fp[7] if fp.size > 7 else 0.0,
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settings):
+    """All sub-steps of one control period, then ``mu`` at its end (returned in
+    ``st[R_STATUS]``). Compiled once per model (``kid`` is made a compile-time constant),
+    so that a model's first use compiles only its own formulas."""
+    literally(kid)
+    lag = settings[S_LAG]
+    n_sub = int(settings[S_N_SUB])
+    h = settings[S_H]
+    v_stop = settings[S_V_STOP]
+    v_fine = settings[S_V_FINE]
+    omega_noise = settings[S_OMEGA_NOISE]
+    observer_on = settings[S_OBSERVER] != 0.0
+    n = st.shape[1]
+    # The vectorised pass holds the Stribeck exponent 0.5 (the built-in default) only.
+    general = kid == KERNEL_USER or (kid != KERNEL_PARAMETER_BASED and pt[_ALPHA] != 0.5)
+    for k in range(n_sub):
+        if general:  # every step through the general path
+            for i in range(n):
+                st[R_STATUS, i] = SPECIAL if st[R_V, i] > v_stop else FROZEN
+        else:
+            _regular_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine)
+        for i in range(n):
+            if st[R_STATUS, i] == SPECIAL:
+                moving = car_substep(
+                    kid, force, fp, pt, work, has_state, c, st, i, lag, h, v_stop, v_fine
+                )
+                st[R_STATUS, i] = SPECIAL if moving else FROZEN
+        if observer_on:
+            _observer_pass(oc, c[1], st, obs, noise, k, omega_noise, v_stop)
+    for i in range(n):
+        st[R_STATUS, i] = _friction(
+            kid,
+            force,
+            fp,
+            pt,
+            work,
+            has_state,
+            st[R_VR, i],
+            st[R_V, i],
+            st[R_Z, i],
+            st[R_THETA, i],
+            False,
+            False,
+        )[0]
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -249,79 +509,43 @@ def advance(kid, force, fp, has_state, veh, op, plant, obs, pressure_cmd, theta,
     ``kid, force, fp, has_state``: the friction model (its ``kernel_id``, compiled
     ``force``, parameter vector, whether it has state ``z``). ``veh``: vehicle vector.
     ``op``: observer vector (``observer.kernel``). ``plant[N, N_PLANT]`` and
-    ``obs[N, N_OBS]``: states. ``noise[N, n_sub]``: standard normal draws, read only when
+    ``obs[N, N_OBS]``: states. ``noise[N, n_sub]``: standard normal draws, used only when
     the wheel-speed noise fraction is > 0. ``settings``: ``(lag, n_sub, h, v_stop,
-    v_fine, omega_noise)``.
+    v_fine, omega_noise, observer_on)``.
 
-    Each sub-step of ``h`` is split into ``ceil(v_fine/v)`` equal parts below ``v_fine``:
-    the slip time constant falls in proportion to ``v``. Cars at or below ``v_stop`` are
+    Each sub-step is one pass over all cars that vectorises (built-in models: the
+    regular steps), then the cars with an event (lock-up, low speed, the stop) one by
+    one, then the observer of every car (vectorised). Cars at or below ``v_stop`` are
     left untouched. ``plant[:, MU]`` is the friction coefficient at the period's end.
     """
     work = np.zeros(1)
+    pt = param_tuple(fp)
     c = _constants(veh)
     r, inv_r, inv_j, r_fn, g, drag, sigma_w, kb = c
-    lag = settings[S_LAG]
-    n_sub = int(settings[S_N_SUB])
-    h = settings[S_H]
-    v_stop = settings[S_V_STOP]
-    v_fine = settings[S_V_FINE]
-    omega_noise = settings[S_OMEGA_NOISE]
-    observer_on = settings[S_OBSERVER] != 0.0
-    oc = observer_constants(op, r, inv_j, drag, sigma_w, kb, veh[_M], r_fn * inv_r, h)
+    oc = observer_constants(op, r, inv_j, drag, sigma_w, kb, veh[_M], r_fn * inv_r, settings[S_H])
     n = plant.shape[0]
-    vr_all = np.empty(n)
+    st = np.empty((N_ROWS, n))
+    ob = np.empty((N_OBS, n))
     for i in range(n):
-        vr_all[i] = plant[i, V] - r * plant[i, OMEGA]
-    for k in range(n_sub):
-        for i in range(n):
-            v = plant[i, V]
-            if v <= v_stop:
-                continue
-            vr = vr_all[i]
-            z = plant[i, Z]
-            pb = plant[i, PB] + lag * (pressure_cmd[i] - plant[i, PB])
-            n_fine = 1 if v >= v_fine else min(int(math.ceil(v_fine / v)), _MAX_FINE)
-            hf = h / n_fine
-            v1, vr1, z1 = v, vr, z
-            for _ in range(n_fine):
-                v1, vr1, z1 = wheel_substep(
-                    kid, force, fp, work, has_state, c, v1, vr1, z1, pb, theta[i], hf
-                )
-            frac = 1.0
-            if v1 <= v_stop:  # stop at the crossing, interpolated within the sub-step
-                frac = (v - v_stop) / (v - v1)
-                v1 = v_stop
-                vr1 = vr + frac * (vr1 - vr)
-                z1 = z + frac * (z1 - z)
-            elif observer_on:  # the observer sees the wheel speed at the sub-step's end
-                omega_meas = (v1 - vr1) * inv_r
-                if omega_noise > 0.0:
-                    omega_meas += omega_noise * abs(omega_meas) * noise[i, k]
-                omega_hat, v_hat, nu, nu_eq, mu_hat, e_y = observer_substep(
-                    oc,
-                    obs[i, OMEGA_HAT],
-                    obs[i, V_HAT],
-                    obs[i, NU_EQ],
-                    obs[i, MU_HAT],
-                    omega_meas,
-                    pb,
-                )
-                obs[i, OMEGA_HAT] = omega_hat
-                obs[i, V_HAT] = v_hat
-                obs[i, NU] = nu
-                obs[i, NU_EQ] = nu_eq
-                obs[i, MU_HAT] = mu_hat
-                obs[i, E_Y] = e_y
-                obs[i, OMEGA_MEAS] = omega_meas
-            plant[i, X] += frac * h * 0.5 * (v + v1)
-            plant[i, T] += frac * h
-            plant[i, V] = v1
-            plant[i, Z] = z1
-            plant[i, PB] = pb
-            vr_all[i] = vr1
+        st[R_V, i] = plant[i, V]
+        st[R_VR, i] = plant[i, V] - r * plant[i, OMEGA]
+        st[R_Z, i] = plant[i, Z]
+        st[R_X, i] = plant[i, X]
+        st[R_T, i] = plant[i, T]
+        st[R_PB, i] = plant[i, PB]
+        st[R_CMD, i] = pressure_cmd[i]
+        st[R_THETA, i] = theta[i]
+        for j in range(N_OBS):
+            ob[j, i] = obs[i, j]
+    _substeps(kid, force, fp, pt, work, has_state, c, oc, st, ob, noise, settings)
     for i in range(n):
-        v = plant[i, V]
-        plant[i, OMEGA] = (v - vr_all[i]) * inv_r
-        plant[i, MU] = _friction(
-            kid, force, fp, work, has_state, vr_all[i], v, plant[i, Z], theta[i], False
-        )[0]
+        v = st[R_V, i]
+        plant[i, V] = v
+        plant[i, OMEGA] = (v - st[R_VR, i]) * inv_r
+        plant[i, Z] = st[R_Z, i]
+        plant[i, X] = st[R_X, i]
+        plant[i, T] = st[R_T, i]
+        plant[i, PB] = st[R_PB, i]
+        plant[i, MU] = st[R_STATUS, i]
+        for j in range(N_OBS):
+            obs[i, j] = ob[j, i]

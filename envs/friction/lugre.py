@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numba as nb
 
+from ..vecmath import vexp, vexpm1, vlog
 from .base import (
     FORCE_SIG,
     KERNEL_LUGRE_DYNAMIC,
@@ -68,23 +69,26 @@ class LuGrePseudoStaticParams(LuGreParams):
 
 
 @nb.njit(cache=True, inline="always")
-def stribeck(vr_abs, p):
+def stribeck(vr_abs, p, sqrt_exponent=False):
     """``(h, q)``: the Stribeck level ``h(|vr|)`` [-] and ``q = |vr|*dh/d|vr|`` [-], which
-    stays finite at ``vr = 0`` (where ``dh/d|vr|`` is infinite for ``alpha < 1``)."""
+    stays finite at ``vr = 0`` (where ``dh/d|vr|`` is infinite for ``alpha < 1``).
+
+    ``sqrt_exponent``: a compile-time promise that ``alpha = 0.5``, so that a vectorised
+    loop holds only the square root (the same result as the run-time test)."""
     ratio = vr_abs / p[_VS]
     alpha = p[_ALPHA]
-    if alpha == 0.5:
+    if sqrt_exponent or alpha == 0.5:
         power = math.sqrt(ratio)
     elif alpha == 1.0:
         power = ratio
-    else:
-        power = ratio**alpha
-    decay = (p[_MU_S] - p[_MU_C]) * math.exp(-power)
+    else:  # ratio**alpha, 0 at ratio 0 (vlog(0) = -inf, vexp(-inf) = 0)
+        power = vexp(alpha * vlog(ratio))
+    decay = (p[_MU_S] - p[_MU_C]) * vexp(-power)
     return p[_MU_C] + decay, -alpha * power * decay
 
 
 @nb.njit(cache=True, inline="always")
-def lugre_dynamic_terms(vr, v, z, theta, p, want_slope):
+def lugre_dynamic_terms(vr, v, z, theta, p, want_slope, sqrt_exponent=False):
     """Dynamic LuGre (MODEL.md 3.1) at relative velocity ``vr`` [m/s], speed ``v`` [m/s],
     bristle state ``z`` [m]: ``(mu, dz/dt, dmu/dvr, dmu/dz, d(dz/dt)/dvr, d(dz/dt)/dz)``.
 
@@ -92,7 +96,7 @@ def lugre_dynamic_terms(vr, v, z, theta, p, want_slope):
     (``r*|omega| = |v - vr|``) and ``mu = sigma0*z + sigma1*dz/dt + sigma2*vr``.
     """
     vr_abs = abs(vr)
-    h, q = stribeck(vr_abs, p)
+    h, q = stribeck(vr_abs, p, sqrt_exponent)
     a = theta * p[_SIGMA0] * vr_abs / h + p[_EXTRA] * abs(v - vr)
     zdot = vr - a * z
     mu = p[_SIGMA0] * z + p[_SIGMA1] * zdot + p[_SIGMA2] * vr
@@ -162,45 +166,41 @@ _S_ONE = 1.0 - 1e-6  # slip at which the slope is taken for the locked wheel
 
 
 @nb.njit(cache=True, inline="always")
-def pseudo_static_terms(slip, v, theta, p, want_slope):
+def pseudo_static_terms(slip, v, theta, p, want_slope, sqrt_exponent=False):
     """Pseudo-static LuGre (MODEL.md 3.2) for ``0 <= slip <= 1``: ``(mu, dmu/dslip)``.
 
     ``mu = h/theta*[1 + gamma*phi(x)] + sigma2*vr`` with ``phi(x) = (exp(-x) - 1)/x``
-    (``expm1``; ``phi(0) = -1``, ``phi(inf) = 0`` taken exactly). The slope at slip 1 is
-    the one at ``1 - 1e-6``; at slip 0 it is the exact limit ``(sigma1 + sigma2)*v +
-    sigma0*L/4``.
+    (``expm1``; ``phi(0) = -1``). At slip 1 (``phi = 0``) everything is evaluated at
+    ``s1 = 1 - 1e-6``: the slope there, and ``mu = h(v)/theta + sigma2*v`` with ``h(v) =
+    h(s1*v) + q*(1/s1 - 1)`` (first order: error ~1e-13), the same with and without the
+    slope so that the two stages of a step see one lock-up threshold. At slip 0 the
+    slope is the exact limit ``(sigma1 + sigma2)*v + sigma0*L/4``. Written without early
+    returns, so that it vectorises; every division is guarded (cfuncs raise on 1/0).
     """
     locked = slip >= 1.0
-    mu_lock = 0.0
-    if locked:  # x -> inf, phi -> 0
-        mu_lock = stribeck(v, p)[0] / theta + p[_SIGMA2] * v
-        if not want_slope:
-            return mu_lock, 0.0
-        slip = _S_ONE
-    vr = slip * v
-    h, q = stribeck(vr, p)
+    s = _S_ONE if locked else slip
+    vr = s * v
+    h, q = stribeck(vr, p, sqrt_exponent)
     sig0_l = p[_SIGMA0] * theta * p[_EXTRA]
     gamma = 1.0 - p[_SIGMA1] * theta * vr / h
-    x = sig0_l * (slip / (1.0 - slip)) / (2.0 * h)
-    em = math.expm1(-x)  # exp(-x) - 1, reused by the slope
+    x = sig0_l * (s / (1.0 - s)) / (2.0 * h)
+    em = vexpm1(-x)  # exp(-x) - 1, reused by the slope
     phi = -1.0 if x == 0.0 else em / x
     mu = h / theta * (1.0 + gamma * phi) + p[_SIGMA2] * vr
+    mu_lock = ((h + q * (1.0 / s - 1.0)) if locked else h) / theta + p[_SIGMA2] * v
     if not want_slope:
-        return mu, 0.0
-    if slip <= 0.0:
-        return mu, (p[_SIGMA1] + p[_SIGMA2]) * v + p[_SIGMA0] * p[_EXTRA] / 4.0
+        return (mu_lock if locked else mu), 0.0
     # d/ds with dh/ds = q/s, dgamma/ds, dx/ds, dphi/dx = (-exp(-x) - phi)/x.
     dgamma = -p[_SIGMA1] * theta * v * (h - q) / (h * h)
-    dx = sig0_l / (2.0 * h) * (1.0 / (1.0 - slip) ** 2 - q / ((1.0 - slip) * h))
+    dx = sig0_l / (2.0 * h) * (1.0 / ((1.0 - s) * (1.0 - s)) - q / ((1.0 - s) * h))
     dphi = 0.5 - x / 3.0 if x < 1e-4 else (-(1.0 + em) - phi) / x
     slope = (
-        (q / slip) / theta * (1.0 + gamma * phi)
+        (q / s if s > 0.0 else 0.0) / theta * (1.0 + gamma * phi)
         + h / theta * (dgamma * phi + gamma * dphi * dx)
         + p[_SIGMA2] * v
     )
-    if locked:
-        return mu_lock, slope
-    return mu, slope
+    slope_zero = (p[_SIGMA1] + p[_SIGMA2]) * v + p[_SIGMA0] * p[_EXTRA] / 4.0
+    return (mu_lock if locked else mu), (slope_zero if s <= 0.0 else slope)
 
 
 def _pseudo_static_curve(slip, v, theta, p):

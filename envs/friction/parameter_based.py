@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba as nb
 
+from ..vecmath import vexp, vlog
 from .base import (
     FORCE_SIG,
     KERNEL_PARAMETER_BASED,
@@ -47,8 +47,8 @@ def parameter_based_terms(slip, v, theta, p, want_slope):
         s = _S_ZERO
     else:
         s = slip
-    log_s = math.log(s)
-    mu = p[0] / theta * math.exp(-p[1] * s + (p[2] * s + p[3]) * log_s - p[4] * v)
+    log_s = vlog(s)
+    mu = p[0] / theta * vexp(-p[1] * s + (p[2] * s + p[3]) * log_s - p[4] * v)
     if not want_slope:
         return mu, 0.0
     slope = mu * (-p[1] + p[2] * log_s + (p[2] * s + p[3]) / s)
