@@ -29,7 +29,6 @@ _LN2_LO = 1.9082149292705877e-10
 _LOG2E = 1.4426950408889634
 _EXP_MAX = 709.782712893384  # exp overflows above
 _EXP_MIN = -708.3964185322641  # below: the result would be subnormal; flushed to 0
-_EXPM1_TAYLOR = 0.34657359027997264  # ln(2)/2: expm1 by its series up to here
 _SQRT2 = 1.4142135623730951
 
 
@@ -51,7 +50,9 @@ def _emit_expm1_series(b: ir.IRBuilder, r):
     return b.fadd(r, b.fmul(b.fmul(r, r), p))
 
 
-def _emit_exp(b: ir.IRBuilder, x):
+def _emit_exp_parts(b: ir.IRBuilder, x):
+    """``(above, below, scale, top, expm1(r))`` with ``e^x = 2^k*(1 + expm1(r))`` and
+    ``2^k = scale*(2 if top else 1)``."""
     above = b.fcmp_ordered(">", x, _c(_EXP_MAX))
     below = b.fcmp_ordered("<", x, _c(_EXP_MIN))
     xc = b.select(above, _c(_EXP_MAX), b.select(below, _c(_EXP_MIN), x))  # NaN passes
@@ -62,9 +63,12 @@ def _emit_exp(b: ir.IRBuilder, x):
     ki = b.fptosi(b.select(top, b.fsub(k, _c(1.0)), k), _I64)
     scale = b.bitcast(b.shl(b.add(ki, ir.Constant(_I64, 1023)), ir.Constant(_I64, 52)), _D)
     scale = b.select(b.fcmp_unordered("uno", x, x), x, scale)
-    y = b.fmul(
-        b.fmul(b.fadd(_c(1.0), _emit_expm1_series(b, r)), scale), b.select(top, _c(2.0), _c(1.0))
-    )
+    return above, below, scale, top, _emit_expm1_series(b, r)
+
+
+def _emit_exp(b: ir.IRBuilder, x):
+    above, below, scale, top, em = _emit_exp_parts(b, x)
+    y = b.fmul(b.fmul(b.fadd(_c(1.0), em), scale), b.select(top, _c(2.0), _c(1.0)))
     return b.select(above, _c(math.inf), b.select(below, _c(0.0), y))
 
 
@@ -91,10 +95,13 @@ def _emit_log(b: ir.IRBuilder, x):
 
 
 def _emit_expm1(b: ir.IRBuilder, x):
-    small = b.fcmp_ordered(
-        "<=", b.call(b.module.declare_intrinsic("llvm.fabs", [_D]), [x]), _c(_EXPM1_TAYLOR)
-    )
-    return b.select(small, _emit_expm1_series(b, x), b.fsub(_emit_exp(b, x), _c(1.0)))
+    """``2^k*expm1(r) + (2^k - 1)``: the series alone where ``k = 0`` (``|x| <= ln(2)/2``),
+    so one series serves both ranges."""
+    above, below, scale, top, em = _emit_exp_parts(b, x)
+    # (scale*em + scale - c)*f with f*scale = 2^k and c*f = 1: finite up to k = 1024
+    offset = b.fsub(scale, b.select(top, _c(0.5), _c(1.0)))
+    y = b.fmul(b.fadd(b.fmul(scale, em), offset), b.select(top, _c(2.0), _c(1.0)))
+    return b.select(above, _c(math.inf), b.select(below, _c(-1.0), y))
 
 
 def _unary(emit):

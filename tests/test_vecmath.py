@@ -41,7 +41,7 @@ def test_accuracy_in_units_in_the_last_place(sample):
     x, out = sample
     with np.errstate(all="ignore"):
         assert _ulps(out[0], np.exp(x)) <= 2.0
-        assert _ulps(out[1], np.expm1(x)) <= 5.0
+        assert _ulps(out[1], np.expm1(x)) <= 3.0
         assert _ulps(out[2], np.log(x)) <= 2.0
 
 

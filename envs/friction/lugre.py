@@ -75,7 +75,7 @@ def stribeck(vr_abs, p, sqrt_exponent=False):
 
     ``sqrt_exponent``: a compile-time promise that ``alpha = 0.5``, so that a vectorised
     loop holds only the square root (the same result as the run-time test)."""
-    ratio = vr_abs / p[_VS]
+    ratio = vr_abs * (1.0 / p[_VS])  # a loop-invariant reciprocal, not a division per car
     alpha = p[_ALPHA]
     if sqrt_exponent or alpha == 0.5:
         power = math.sqrt(ratio)
@@ -97,14 +97,15 @@ def lugre_dynamic_terms(vr, v, z, theta, p, want_slope, sqrt_exponent=False):
     """
     vr_abs = abs(vr)
     h, q = stribeck(vr_abs, p, sqrt_exponent)
-    a = theta * p[_SIGMA0] * vr_abs / h + p[_EXTRA] * abs(v - vr)
+    inv_h = 1.0 / h
+    a = theta * p[_SIGMA0] * vr_abs * inv_h + p[_EXTRA] * abs(v - vr)
     zdot = vr - a * z
     mu = p[_SIGMA0] * z + p[_SIGMA1] * zdot + p[_SIGMA2] * vr
     if not want_slope:
         return mu, zdot, 0.0, 0.0, 0.0, 0.0
     sgn = 1.0 if vr > 0.0 else (-1.0 if vr < 0.0 else 0.0)
     sgn_w = 1.0 if v > vr else (-1.0 if v < vr else 0.0)
-    da_dvr = theta * p[_SIGMA0] * sgn * (h - q) / (h * h) - p[_EXTRA] * sgn_w
+    da_dvr = theta * p[_SIGMA0] * sgn * (h - q) * inv_h * inv_h - p[_EXTRA] * sgn_w
     dzdot_dvr = 1.0 - z * da_dvr
     return (
         mu,
@@ -163,6 +164,7 @@ class LuGreDynamic(FrictionModel):
 
 
 _S_ONE = 1.0 - 1e-6  # slip at which the slope is taken for the locked wheel
+_LOCK_STEP = 1.0 / _S_ONE - 1.0  # h(v) = h(_S_ONE*v) + q*_LOCK_STEP (first order)
 
 
 @nb.njit(cache=True, inline="always")
@@ -175,28 +177,34 @@ def pseudo_static_terms(slip, v, theta, p, want_slope, sqrt_exponent=False):
     h(s1*v) + q*(1/s1 - 1)`` (first order: error ~1e-13), the same with and without the
     slope so that the two stages of a step see one lock-up threshold. At slip 0 the
     slope is the exact limit ``(sigma1 + sigma2)*v + sigma0*L/4``. Written without early
-    returns, so that it vectorises; every division is guarded (cfuncs raise on 1/0).
+    returns and with five divisions, so that it vectorises well; every division is
+    guarded (cfuncs raise on 1/0).
     """
     locked = slip >= 1.0
     s = _S_ONE if locked else slip
     vr = s * v
     h, q = stribeck(vr, p, sqrt_exponent)
+    inv_h = 1.0 / h
+    inv_theta = 1.0 / theta
+    inv_free = 1.0 / (1.0 - s)  # s <= 1 - 1e-6
     sig0_l = p[_SIGMA0] * theta * p[_EXTRA]
-    gamma = 1.0 - p[_SIGMA1] * theta * vr / h
-    x = sig0_l * (s / (1.0 - s)) / (2.0 * h)
+    gamma = 1.0 - p[_SIGMA1] * theta * vr * inv_h
+    x = 0.5 * sig0_l * s * inv_free * inv_h
     em = vexpm1(-x)  # exp(-x) - 1, reused by the slope
-    phi = -1.0 if x == 0.0 else em / x
-    mu = h / theta * (1.0 + gamma * phi) + p[_SIGMA2] * vr
-    mu_lock = ((h + q * (1.0 / s - 1.0)) if locked else h) / theta + p[_SIGMA2] * v
+    inv_x = 1.0 / x if x > 0.0 else 0.0
+    phi = -1.0 if x == 0.0 else em * inv_x
+    h_theta = h * inv_theta
+    mu = h_theta * (1.0 + gamma * phi) + p[_SIGMA2] * vr
+    mu_lock = ((h + q * _LOCK_STEP) if locked else h) * inv_theta + p[_SIGMA2] * v
     if not want_slope:
         return (mu_lock if locked else mu), 0.0
     # d/ds with dh/ds = q/s, dgamma/ds, dx/ds, dphi/dx = (-exp(-x) - phi)/x.
-    dgamma = -p[_SIGMA1] * theta * v * (h - q) / (h * h)
-    dx = sig0_l / (2.0 * h) * (1.0 / ((1.0 - s) * (1.0 - s)) - q / ((1.0 - s) * h))
-    dphi = 0.5 - x / 3.0 if x < 1e-4 else (-(1.0 + em) - phi) / x
+    dgamma = -p[_SIGMA1] * theta * v * (h - q) * inv_h * inv_h
+    dx = 0.5 * sig0_l * inv_h * inv_free * (inv_free - q * inv_h)
+    dphi = 0.5 - x * (1.0 / 3.0) if x < 1e-4 else (-(1.0 + em) - phi) * inv_x
     slope = (
-        (q / s if s > 0.0 else 0.0) / theta * (1.0 + gamma * phi)
-        + h / theta * (dgamma * phi + gamma * dphi * dx)
+        (q / s if s > 0.0 else 0.0) * inv_theta * (1.0 + gamma * phi)
+        + h_theta * (dgamma * phi + gamma * dphi * dx)
         + p[_SIGMA2] * v
     )
     slope_zero = (p[_SIGMA1] + p[_SIGMA2]) * v + p[_SIGMA0] * p[_EXTRA] / 4.0
