@@ -125,10 +125,9 @@ def _friction(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_e
     derivatives only when ``want``. Built-in models read their parameters from the tuple
     ``pt`` (:func:`param_tuple`), user models from the array ``fp``.
 
-    Compiled only (an ``overload``): where ``kid`` is a compile-time constant (the
-    vectorised passes) only that model's formula is compiled, which keeps the loops
-    small enough to vectorise and quick to compile; elsewhere ``kid`` is tested at run
-    time."""
+    Compiled only (an ``overload``) and only for a compile-time constant ``kid``: every
+    caller makes it one with ``literally``, so only that model's formula is compiled,
+    which keeps the loops small enough to vectorise and quick to compile."""
     raise NotImplementedError("compiled only")
 
 
@@ -166,16 +165,7 @@ def _friction_overload(kid, force, fp, pt, work, has_state, vr, v, z, theta, wan
 
         return user
 
-    def any_model(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent):
-        if kid == KERNEL_LUGRE_DYNAMIC:
-            return lugre_dynamic_terms(vr, v, z, theta, pt, want, sqrt_exponent)
-        if kid == KERNEL_PSEUDO_STATIC:
-            return _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent)
-        if kid == KERNEL_PARAMETER_BASED:
-            return _parameter_based_friction(pt, vr, v, theta, want)
-        return _user_friction(force, fp, work, has_state, vr, v, z, theta, want)
-
-    return any_model
+    return None  # kid must be a compile-time constant (see the callers' literally)
 
 
 @nb.njit(cache=True, inline="always")
