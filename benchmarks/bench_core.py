@@ -36,10 +36,10 @@ def _repeater(model_cls):
     if model_cls not in _REPEATERS:
         run = _entry(model_cls)
 
-        @nb.njit
-        def repeat(fp, veh, op, plant, obs, cmd, theta, noise, settings, periods):
+        @nb.njit(_nrt=False)
+        def repeat(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob, periods):
             for _ in range(periods):
-                run(fp, veh, op, plant, obs, cmd, theta, noise, settings)
+                run(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob)
 
         _REPEATERS[model_cls] = repeat
     return _REPEATERS[model_cls]
@@ -58,13 +58,15 @@ def time_core(model_name: str, n: int, observer_on: bool, periods: int, repeats:
         args = (
             sim._fp,
             sim._veh,
-            sim._op,
+            sim._oc,
             sim.plant,
             sim.obs,
             cmd,
             sim.theta,
             sim._no_noise,
             settings,
+            sim._st,
+            sim._ob,
         )
         t0 = time.perf_counter()
         repeat(*args, periods)

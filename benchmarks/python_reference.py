@@ -27,7 +27,9 @@ _GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 _STRIBECK = _pure(lugre.stribeck)
 _DYNAMIC = _pure(lugre.lugre_dynamic_terms, stribeck=_STRIBECK)
 _TERMS = {
-    "lugre_pseudo_static": _pure(lugre.pseudo_static_terms, stribeck=_STRIBECK),
+    "lugre_pseudo_static": _pure(
+        lugre.pseudo_static_terms, _pseudo_static=_pure(lugre._pseudo_static, stribeck=_STRIBECK)
+    ),
     "parameter_based": _pure(parameter_based_terms),
 }
 

@@ -24,6 +24,13 @@ with ``vr = v - r*omega``:
 
 The loop runs sub-steps outside and cars inside so that the processor overlaps the
 independent cars of a batch.
+
+Compilation: the kernels run without numba's reference counting (``_nrt=False``: they
+allocate nothing, the caller owns every array, scratch included), which took ~0.25 us of
+atomic increments out of every call; and with ``fastmath={"contract"}``, which only lets
+LLVM fuse a multiply and an add into one FMA (one rounding instead of two; no other
+fast-math licence), which shortens the chain of dependent operations a single car's
+sub-step waits on.
 """
 
 from __future__ import annotations
@@ -31,7 +38,6 @@ from __future__ import annotations
 import math
 
 import numba as nb
-import numpy as np
 from numba import literally
 from numba.core import types
 from numba.extending import overload
@@ -45,8 +51,8 @@ from observer.kernel import (
     OMEGA_HAT,
     OMEGA_MEAS,
     V_HAT,
-    observer_constants,
     observer_substep,
+    observer_tuple,
 )
 
 from .friction.base import (
@@ -56,7 +62,7 @@ from .friction.base import (
     KERNEL_USER,
     V_EPS,
 )
-from .friction.lugre import _ALPHA, lugre_dynamic_terms, pseudo_static_terms
+from .friction.lugre import _ALPHA, lugre_dynamic_terms, pseudo_static_vr_terms
 from .friction.parameter_based import parameter_based_terms
 
 # Columns of the plant state array ``plant[N, N_PLANT]``.
@@ -90,9 +96,8 @@ def _slip_of(vr, v):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent):
-    sign, s, saturated, v_eff = _slip_of(vr, v)
-    mu, slope = pseudo_static_terms(s, v, theta, pt, want, sqrt_exponent)
-    return sign * mu, 0.0, (0.0 if saturated else slope) / v_eff, 0.0, 0.0, 0.0
+    mu, slope = pseudo_static_vr_terms(abs(vr), v, theta, pt, want, sqrt_exponent)
+    return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -270,14 +275,14 @@ def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, sqrt_e
     )
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def plant_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h):
     """:func:`_ros2` as a function of its own (the scalar path's building block)."""
     literally(kid)
     return _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, False)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h):
     """:func:`plant_substep` with the lock-up located; returns ``(v, vr, z)``.
 
@@ -325,11 +330,12 @@ _MAX_FINE = 64  # cap on the low-speed subdivision of a sub-step
 # car (structure of arrays, so that the loops over cars vectorise).
 R_V, R_VR, R_Z, R_X, R_T, R_PB, R_CMD, R_THETA, R_STATUS = range(9)
 N_ROWS = 9
+N_SCRATCH = N_ROWS + 1  # and a row of work space for user models
 # R_STATUS of a car after a sub-step's first pass.
 FROZEN, REGULAR, SPECIAL = 0.0, 1.0, 2.0
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def car_substep(kid, force, fp, pt, work, has_state, c, st, i, lag, h, v_stop, v_fine):
     """The general sub-step of car ``i`` (any model, any state), in place in ``st``.
 
@@ -443,7 +449,7 @@ def param_tuple(fp):
     )
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settings):
     """All sub-steps of one control period, then ``mu`` at its end (returned in
     ``st[R_STATUS]``). Compiled once per model (``kid`` is made a compile-time constant),
@@ -490,32 +496,33 @@ def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settin
         )[0]
 
 
-@nb.njit(cache=True, error_model="numpy")
-def advance(kid, force, fp, has_state, veh, op, plant, obs, pressure_cmd, theta, noise, settings):
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
+def advance(
+    kid, force, fp, has_state, veh, oc, plant, obs, pressure_cmd, theta, noise, settings, st, ob
+):
     """Advance every car (in place) over one control period with the commanded pressure
     ``pressure_cmd[i]`` [psi] held and road ``theta[i]``; the observer runs at every
     physics sub-step on the measured wheel speed.
 
     ``kid, force, fp, has_state``: the friction model (its ``kernel_id``, compiled
     ``force``, parameter vector, whether it has state ``z``). ``veh``: vehicle vector.
-    ``op``: observer vector (``observer.kernel``). ``plant[N, N_PLANT]`` and
-    ``obs[N, N_OBS]``: states. ``noise[N, n_sub]``: standard normal draws, used only when
-    the wheel-speed noise fraction is > 0. ``settings``: ``(lag, n_sub, h, v_stop,
-    v_fine, omega_noise, observer_on)``.
+    ``oc``: the observer's constants (:func:`observer.kernel.observer_constants` as an
+    array). ``plant[N, N_PLANT]`` and ``obs[N, N_OBS]``: states. ``noise[N, n_sub]``:
+    standard normal draws, used only when the wheel-speed noise fraction is > 0.
+    ``settings``: ``(lag, n_sub, h, v_stop, v_fine, omega_noise, observer_on)``.
+    ``st[N_SCRATCH, N]`` and ``ob[N_OBS, N]``: scratch, owned by the caller so that a
+    period allocates nothing (one car's period costs about 2 us; an allocation ~0.1 us).
 
     Each sub-step is one pass over all cars that vectorises (built-in models: the
     regular steps), then the cars with an event (lock-up, low speed, the stop) one by
     one, then the observer of every car (vectorised). Cars at or below ``v_stop`` are
     left untouched. ``plant[:, MU]`` is the friction coefficient at the period's end.
     """
-    work = np.zeros(1)
+    work = st[N_ROWS]  # user models' dz/dt output (entry 0)
     pt = param_tuple(fp)
     c = _constants(veh)
-    r, inv_r, inv_j, r_fn, g, drag, sigma_w, kb = c
-    oc = observer_constants(op, r, inv_j, drag, sigma_w, kb, veh[_M], r_fn * inv_r, settings[S_H])
+    r, inv_r = c[0], c[1]
     n = plant.shape[0]
-    st = np.empty((N_ROWS, n))
-    ob = np.empty((N_OBS, n))
     for i in range(n):
         st[R_V, i] = plant[i, V]
         st[R_VR, i] = plant[i, V] - r * plant[i, OMEGA]
@@ -527,7 +534,7 @@ def advance(kid, force, fp, has_state, veh, op, plant, obs, pressure_cmd, theta,
         st[R_THETA, i] = theta[i]
         for j in range(N_OBS):
             ob[j, i] = obs[i, j]
-    _substeps(kid, force, fp, pt, work, has_state, c, oc, st, ob, noise, settings)
+    _substeps(kid, force, fp, pt, work, has_state, c, observer_tuple(oc), st, ob, noise, settings)
     for i in range(n):
         v = st[R_V, i]
         plant[i, V] = v

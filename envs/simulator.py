@@ -23,6 +23,7 @@ from observer.kernel import (
     OMEGA_HAT,
     OMEGA_MEAS,
     V_HAT,
+    observer_constants,
 )
 from observer.params import ObserverParams
 
@@ -50,25 +51,40 @@ def _entry(model_cls: type[FrictionModel]):
         kid = model_cls.kernel_id
         has_state = model_cls.has_state
 
-        @nb.njit
-        def run(fp, veh, op, plant, obs, pressure_cmd, theta, noise, settings):
+        @nb.njit(_nrt=False)
+        def run(fp, veh, oc, plant, obs, pressure_cmd, theta, noise, settings, st, ob):
             core.advance(
                 kid,
                 force,
                 fp,
                 has_state,
                 veh,
-                op,
+                oc,
                 plant,
                 obs,
                 pressure_cmd,
                 theta,
                 noise,
                 settings,
+                st,
+                ob,
             )
 
         _ENTRIES[model_cls] = run
     return _ENTRIES[model_cls]
+
+
+def _observer_constants(vehicle: VehicleParams, observer: ObserverParams, h: float):
+    """:func:`observer.kernel.observer_constants` for step ``h`` [s], as an array."""
+    g1, g2 = observer.gains(vehicle)
+    op = np.array([g1, g2, observer.K, observer.delta, observer.tau_eq, observer.tau_mu])
+    r_fn = vehicle.r * 0.25 * vehicle.m * vehicle.g
+    return np.array(
+        observer_constants(
+            op, vehicle.r, 1.0 / vehicle.J, vehicle.sigma_v * vehicle.g, vehicle.sigma_w,
+            vehicle.kb, vehicle.m, r_fn * (1.0 / vehicle.r), h,
+        )
+    )
 
 
 def _batch(name: str, value, n: int, positive: bool = False, nonnegative: bool = False):
@@ -163,14 +179,14 @@ class Simulator:
         )
         self._fp = self.model.param_vector()
         self._veh = self.vehicle.as_array()
-        g1, g2 = self.observer.gains(self.vehicle)
-        o = self.observer
-        self._op = np.array([g1, g2, o.K, o.delta, o.tau_eq, o.tau_mu], dtype=np.float64)
+        self._oc = _observer_constants(self.vehicle, self.observer, self.physics_dt)
         self._run = _entry(type(self.model))
         self.plant = np.zeros((self.n, core.N_PLANT))
         self.obs = np.zeros((self.n, N_OBS))
         self.theta = np.ones(self.n)
         self._no_noise = np.zeros((self.n, self.n_sub))
+        self._st = np.zeros((core.N_SCRATCH, self.n))  # the core's scratch
+        self._ob = np.zeros((N_OBS, self.n))
         self.reset(v0=20.0)
 
     def __getstate__(self) -> dict:
@@ -238,13 +254,15 @@ class Simulator:
         self._run(
             self._fp,
             self._veh,
-            self._op,
+            self._oc,
             self.plant,
             self.obs,
             pressure_cmd,
             self.theta,
             noise,
             self._settings,
+            self._st,
+            self._ob,
         )
 
     # -- read-outs (views or fresh arrays of shape (n,)) ----------------------------

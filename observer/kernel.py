@@ -59,6 +59,18 @@ def observer_constants(op, r, inv_j, sigma_v_g, sigma_w, kb, m, fn, h):
     )
 
 
+N_OC = 13  # length of the constant tuple
+
+
+@nb.njit(cache=True, inline="always")
+def observer_tuple(oc):
+    """The array of :func:`observer_constants` back as its tuple (loop-invariant scalars)."""
+    return (
+        oc[0], oc[1], oc[2], oc[3], oc[4], oc[5], oc[6], oc[7], oc[8], oc[9], oc[10],
+        oc[11], oc[12],
+    )
+
+
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def implicit_output_error(b, a, hk, delta):
     """``e`` solving ``e*(a + hk/(|e| + delta)) = b`` (module docstring)."""

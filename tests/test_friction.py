@@ -15,7 +15,11 @@ from envs.friction import (
     register_friction_model,
     resolve_friction_model,
 )
-from envs.friction.lugre import lugre_dynamic_terms, pseudo_static_terms
+from envs.friction.lugre import (
+    lugre_dynamic_terms,
+    pseudo_static_terms,
+    pseudo_static_vr_terms,
+)
 from envs.friction.parameter_based import parameter_based_terms
 
 SLIPS = [0.02, 0.1, 0.2, 0.5, 1.0]
@@ -118,6 +122,25 @@ def test_static_slopes_match_finite_differences(terms):
             e = 1e-7
             fd = (terms(s + e, v, 1.3, p, False)[0] - terms(s - e, v, 1.3, p, False)[0]) / (2 * e)
             assert terms(s, v, 1.3, p, True)[1] == pytest.approx(fd, rel=1e-5, abs=1e-6)
+
+
+def test_pseudo_static_vr_terms_equal_the_slip_form():
+    """The core's form (from |vr|, derivative in vr) against the slip form (derivative
+    in slip, divided by v), across slip, speed and road, lock and saturation included."""
+    p = make_friction_model("lugre_pseudo_static").param_vector()
+    for v in (0.6, 5.0, 40.0):
+        for theta in (0.5, 1.0, 4.0):
+            for s in (0.0, 1e-6, 0.03, 0.2, 0.7, 1.0 - 1e-7):
+                mu, slope = pseudo_static_terms(s, v, theta, p, True)
+                mu_vr, slope_vr = pseudo_static_vr_terms(s * v, v, theta, p, True)
+                assert mu_vr == pytest.approx(mu, rel=1e-12, abs=1e-15)
+                assert slope_vr == pytest.approx(slope / v, rel=1e-9, abs=1e-12)
+            locked = pseudo_static_terms(1.0, v, theta, p, True)
+            assert pseudo_static_vr_terms(v, v, theta, p, True) == pytest.approx(
+                (locked[0], locked[1] / v), rel=1e-15
+            )
+            beyond = pseudo_static_vr_terms(1.5 * v, v, theta, p, True)
+            assert beyond == (locked[0], 0.0)  # saturated at slip 1: flat
 
 
 def test_dynamic_partials_match_finite_differences():

@@ -176,13 +176,38 @@ def pseudo_static_terms(slip, v, theta, p, want_slope, sqrt_exponent=False):
     ``s1 = 1 - 1e-6``: the slope there, and ``mu = h(v)/theta + sigma2*v`` with ``h(v) =
     h(s1*v) + q*(1/s1 - 1)`` (first order: error ~1e-13), the same with and without the
     slope so that the two stages of a step see one lock-up threshold. At slip 0 the
-    slope is the exact limit ``(sigma1 + sigma2)*v + sigma0*L/4``. Written without early
-    returns and with five divisions, so that it vectorises well; every division is
-    guarded (cfuncs raise on 1/0).
+    slope is the exact limit ``(sigma1 + sigma2)*v + sigma0*L/4``.
     """
     locked = slip >= 1.0
     s = _S_ONE if locked else slip
-    vr = s * v
+    return _pseudo_static(s, s * v, locked, v, theta, p, want_slope, sqrt_exponent)
+
+
+@nb.njit(cache=True, inline="always")
+def pseudo_static_vr_terms(vr_abs, v, theta, p, want_slope, sqrt_exponent=False):
+    """:func:`pseudo_static_terms` at ``slip = |vr|/max(v, V_EPS)`` (saturated at 1),
+    from ``|vr|`` [m/s]: ``(mu, dmu/d|vr|)``, for the core.
+
+    The Stribeck level ``h(|vr|)`` (a square root and an exponential, the longest chain of
+    a step) starts from ``|vr|`` itself instead of waiting for the slip's division; the
+    lock test ``|vr| >= max(v, V_EPS)`` is the slip's ``slip >= 1`` without it. Below
+    ``V_EPS`` (never met by the core, which stops far above it) the Stribeck level is
+    taken at ``|vr|``, not at ``slip*v``."""
+    v_eff = max(v, V_EPS)
+    locked = vr_abs >= v_eff
+    saturated = vr_abs > v_eff
+    s = _S_ONE if locked else vr_abs / v_eff
+    vr = _S_ONE * v if locked else vr_abs
+    mu, slope = _pseudo_static(s, vr, locked, v, theta, p, want_slope, sqrt_exponent)
+    return mu, (0.0 if saturated else slope) * (1.0 / v_eff)
+
+
+@nb.njit(cache=True, inline="always")
+def _pseudo_static(s, vr, locked, v, theta, p, want_slope, sqrt_exponent):
+    """The formula of :func:`pseudo_static_terms` at slip ``s < 1`` and ``vr = s*v``
+    (``s = s1`` and ``vr = s1*v`` when ``locked``). Written without early returns and with
+    few divisions, so that it vectorises well; every division is guarded (cfuncs raise on
+    1/0)."""
     h, q = stribeck(vr, p, sqrt_exponent)
     inv_h = 1.0 / h
     inv_theta = 1.0 / theta
