@@ -7,7 +7,7 @@ where ``episode_start`` is True, or by :meth:`reset`. They are made by name with
 :func:`agents.make_controller`. A controller that needs the truth (the oracle) reads it
 from the environment it was made with, never from the observation.
 
-Observation entries (``envs.batch.OBSERVATION_NAMES``): 0 wheel speed ``r*omega/v_scale``,
+Observation entries (``envs.readout.OBSERVATION_NAMES``): 0 wheel speed ``r*omega/v_scale``,
 1 ``mu_hat``, 2 ``v_hat/v_scale``, 3 ``slip_hat``, 4 applied pressure ``/p_max``.
 """
 

@@ -18,9 +18,10 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from envs import MAX_EPISODE_STEPS
-from envs.batch import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES, BrakingBatch
+from envs.batch import BrakingBatch
 from envs.config import resolve_config
 from envs.params import check_count
+from envs.readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
 
 
 class BrakingVecEnv(VecEnv):

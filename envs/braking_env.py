@@ -9,8 +9,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .batch import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES, BrakingBatch
+from .batch import BrakingBatch
 from .config import resolve_config
+from .readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
 
 
 class QuarterCarBrakingEnv(gym.Env):

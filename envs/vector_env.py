@@ -8,9 +8,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .batch import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES, BrakingBatch
+from .batch import BrakingBatch
 from .config import resolve_config
 from .params import check_count
+from .readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
 
 
 def sub_env_seeds(seed, n: int) -> list:
@@ -39,7 +40,9 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
     observation of the new episode with reward 0 and both flags False.
 
     ``info`` holds every key of the single env's info as an array of shape (N,) (with
-    Gymnasium's ``_key`` masks), ``reward_terms`` as a dict of arrays. ``reset(options=)``
+    Gymnasium's ``_key`` masks, the same read-only all-true array for every key),
+    ``reward_terms`` as a dict of arrays (with its own masks, as ``SyncVectorEnv``
+    gives). ``reset(options=)``
     overrides the config for the episodes it starts (all sub-envs); autoresets use the
     config given at construction. Rendering is not supported (use the single env).
     """
@@ -67,6 +70,8 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._actions = np.zeros((self.num_envs, 1))
+        self._all_true = np.ones(self.num_envs, dtype=bool)
+        self._all_true.flags.writeable = False
 
     def reset(self, *, seed=None, options: dict | None = None):
         super().reset(seed=seed if isinstance(seed, (int, type(None))) else None)
@@ -114,6 +119,11 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         return self._batch.sim
 
     def _with_masks(self, info: dict) -> dict:
-        masks = {f"_{k}": np.ones(self.num_envs, dtype=bool) for k in info}
-        info.update(masks)
+        """Gymnasium's ``_key`` masks (every sub-env has every key), nested dicts
+        included. One all-true array serves them all; it is read-only, so that changing
+        a mask in place raises instead of changing the others."""
+        for key, value in list(info.items()):
+            if isinstance(value, dict):
+                self._with_masks(value)
+            info[f"_{key}"] = self._all_true
         return info

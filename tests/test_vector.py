@@ -125,3 +125,29 @@ def test_vec_monitor_and_evaluate_policy_work_on_the_adapter():
     model.learn(256)
     mean, std = evaluate_policy(model, venv, n_eval_episodes=4)
     assert np.isfinite(mean) and mean < 0
+
+
+def _assert_same_info(ours: dict, theirs: dict):
+    assert ours.keys() == theirs.keys()
+    for key, value in theirs.items():
+        if isinstance(value, dict):
+            _assert_same_info(ours[key], value)
+        else:
+            np.testing.assert_array_equal(ours[key], value, err_msg=key)
+            assert ours[key].dtype == value.dtype, key
+
+
+def test_vector_info_equals_sync_vector_env_with_its_masks():
+    n, seed = 3, 7
+    ours = gym.make_vec(ENV_ID, num_envs=n, **SHORT)
+    sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **SHORT)
+    _assert_same_info(ours.reset(seed=seed)[1], sync.reset(seed=seed)[1])
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        act = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        *_, info = ours.step(act)
+        *_, sync_info = sync.step(act)
+        _assert_same_info(info, sync_info)
+    assert "_distance" in info["reward_terms"]
+    with pytest.raises(ValueError, match="read-only"):
+        info["_v"][0] = False  # the shared mask cannot be changed in place

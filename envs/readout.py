@@ -1,0 +1,172 @@
+"""What an episode reads out of a control period, compiled: the action's pressure, the
+reward terms, the observation and the ``info`` values of every car, in the same call as
+the core (the single env, the vector env and the SB3 adapter all go through it, so a car
+gives the same bits whichever of them runs it).
+
+Layout: ``info[N_INFO, N]`` holds, per car, the ``INFO_KEYS`` values (``locked`` as 0 or
+1), the ``REWARD_TERMS`` and the weighted reward; ``observation[N, 5]`` (float32) the
+observation in ``OBSERVATION_NAMES`` order, clipped to ``[OBS_LOW, OBS_HIGH]``. The
+episode constants ``rc`` are listed by ``RC_FIELDS``.
+
+No ``fastmath`` here: the arithmetic is the plain IEEE one of the formulas below (MODEL.md
+and the env's docstring), so that it can be checked against numpy bit for bit.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from observer.kernel import E_Y, MU_HAT, OMEGA_HAT, OMEGA_MEAS, V_HAT
+
+from . import core
+from .simulator import _entry
+
+OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
+OBS_LOW = np.array([0.0, -3.0, -1.0, -1.0, 0.0], dtype=np.float32)
+OBS_HIGH = np.array([2.0, 3.0, 2.0, 1.0, 1.0], dtype=np.float32)
+INFO_KEYS = (
+    "v", "omega", "slip", "mu", "mu_hat", "v_hat", "omega_hat", "omega_measured",
+    "slip_hat", "e_y", "distance", "time", "theta", "pressure", "locked",
+)
+REWARD_TERMS = ("distance", "lock", "pressure_rate", "energy")
+(
+    I_V, I_OMEGA, I_SLIP, I_MU, I_MU_HAT, I_V_HAT, I_OMEGA_HAT, I_OMEGA_MEAS, I_SLIP_HAT,
+    I_E_Y, I_DISTANCE, I_TIME, I_THETA, I_PRESSURE, I_LOCKED,
+) = range(15)
+I_TERMS = len(INFO_KEYS)  # first reward term
+I_REWARD = I_TERMS + len(REWARD_TERMS)
+N_INFO = I_REWARD + 1
+
+RC_FIELDS = (
+    "p_max", "control_dt", "lock_slip", "reward_distance_weight", "reward_lock_weight",
+    "reward_pressure_rate_weight", "reward_energy_weight", "v_scale", "r",
+)
+RC_P_MAX, RC_CONTROL_DT, RC_LOCK_SLIP, RC_W_DISTANCE, RC_W_LOCK, RC_W_RATE, RC_W_ENERGY = (
+    range(7)
+)
+RC_V_SCALE, RC_R = 7, 8
+
+# Rows of the ``prev[3, N]`` scratch: the state a period starts from.
+P_V, P_X, P_PB = range(3)
+
+
+def episode_constants(config: dict, r: float) -> np.ndarray:
+    """``rc`` from a resolved config and the wheel radius ``r`` [m]."""
+    return np.array([r if k == "r" else config[k] for k in RC_FIELDS], dtype=np.float64)
+
+
+@nb.njit(cache=True, inline="always")
+def _clip(x, low, high):
+    return min(max(x, low), high)
+
+
+@nb.njit(cache=True, _nrt=False)
+def read_state(plant, obs, theta, rc, info, observation, i):
+    """The state read-outs of car ``i`` (its ``INFO_KEYS`` and observation); returns
+    whether it is locked (``slip > lock_slip``)::
+
+        slip     = (v - r*omega)/v
+        slip_hat = (v_hat' - r*omega_measured)/v_hat',  v_hat' = max(v_hat, 1e-3 m/s)
+    """
+    r = rc[RC_R]
+    v = plant[i, core.V]
+    omega = plant[i, core.OMEGA]
+    slip = (v - r * omega) / v
+    omega_m = obs[i, OMEGA_MEAS]
+    v_hat = obs[i, V_HAT]
+    v_hat_pos = max(v_hat, 1e-3)
+    slip_hat = (v_hat_pos - r * omega_m) / v_hat_pos
+    pb = plant[i, core.PB]
+    locked = slip > rc[RC_LOCK_SLIP]
+    info[I_V, i] = v
+    info[I_OMEGA, i] = omega
+    info[I_SLIP, i] = slip
+    info[I_MU, i] = plant[i, core.MU]
+    info[I_MU_HAT, i] = obs[i, MU_HAT]
+    info[I_V_HAT, i] = v_hat
+    info[I_OMEGA_HAT, i] = obs[i, OMEGA_HAT]
+    info[I_OMEGA_MEAS, i] = omega_m
+    info[I_SLIP_HAT, i] = slip_hat
+    info[I_E_Y, i] = obs[i, E_Y]
+    info[I_DISTANCE, i] = plant[i, core.X]
+    info[I_TIME, i] = plant[i, core.T]
+    info[I_THETA, i] = theta[i]
+    info[I_PRESSURE, i] = pb
+    info[I_LOCKED, i] = 1.0 if locked else 0.0
+    scale = rc[RC_V_SCALE]
+    observation[i, 0] = _clip(r * omega_m / scale, 0.0, 2.0)
+    observation[i, 1] = _clip(obs[i, MU_HAT], -3.0, 3.0)
+    observation[i, 2] = _clip(v_hat / scale, -1.0, 2.0)
+    observation[i, 3] = _clip(slip_hat, -1.0, 1.0)
+    observation[i, 4] = _clip(pb / rc[RC_P_MAX], 0.0, 1.0)
+    return locked
+
+
+@nb.njit(cache=True, _nrt=False)
+def read_reset(plant, obs, theta, rc, info, observation, i):
+    """Read-outs of car ``i`` at the start of an episode: reward terms and reward 0."""
+    read_state(plant, obs, theta, rc, info, observation, i)
+    for k in range(I_TERMS, N_INFO):
+        info[k, i] = 0.0
+
+
+@nb.njit(cache=True, _nrt=False)
+def read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation):
+    """Read-outs of every car after a period that started from ``prev``; the terms
+    (the env's docstring) and their weighted sum ``w_d*distance + w_l*lock +
+    w_p*pressure_rate + w_e*energy``::
+
+        distance      = -(x - x_prev)/d_ref,       d_ref = v0^2/(2 g)
+        lock          = -control_dt if locked else 0
+        pressure_rate = -|pb - pb_prev|/p_max
+        energy        = (v_prev^2 - v^2)/v0^2
+    """
+    for i in range(plant.shape[0]):
+        locked = read_state(plant, obs, theta, rc, info, observation, i)
+        v = plant[i, core.V]
+        v_prev = prev[P_V, i]
+        distance = -(plant[i, core.X] - prev[P_X, i]) / d_ref[i]
+        lock = -rc[RC_CONTROL_DT] if locked else -0.0
+        rate = -abs(plant[i, core.PB] - prev[P_PB, i]) / rc[RC_P_MAX]
+        energy = (v_prev * v_prev - v * v) / (v0[i] * v0[i])
+        info[I_TERMS, i] = distance
+        info[I_TERMS + 1, i] = lock
+        info[I_TERMS + 2, i] = rate
+        info[I_TERMS + 3, i] = energy
+        info[I_REWARD, i] = (
+            rc[RC_W_DISTANCE] * distance
+            + rc[RC_W_LOCK] * lock
+            + rc[RC_W_RATE] * rate
+            + rc[RC_W_ENERGY] * energy
+        )
+
+
+_ENTRIES: dict[type, object] = {}
+
+
+def episode_entry(model_cls):
+    """The compiled control period of an episode batch for one friction model class::
+
+        step(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
+             actions, rc, v0, d_ref, prev, info, observation)
+
+    maps ``actions[N, 1]`` (finite) to ``cmd = (clip(a, -1, 1) + 1)/2 * p_max``, runs the
+    core (:func:`envs.simulator._entry`) and :func:`read_period`."""
+    if model_cls not in _ENTRIES:
+        run = _entry(model_cls)
+
+        @nb.njit(_nrt=False)
+        def step(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
+                 actions, rc, v0, d_ref, prev, info, observation):
+            half_p_max = 0.5 * rc[RC_P_MAX]
+            for i in range(plant.shape[0]):
+                cmd[i] = (_clip(actions[i, 0], -1.0, 1.0) + 1.0) * half_p_max
+                prev[P_V, i] = plant[i, core.V]
+                prev[P_X, i] = plant[i, core.X]
+                prev[P_PB, i] = plant[i, core.PB]
+            run(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob)
+            read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation)
+
+        _ENTRIES[model_cls] = step
+    return _ENTRIES[model_cls]
