@@ -175,20 +175,29 @@ def _friction_overload(kid, force, fp, pt, work, has_state, vr, v, z, theta, wan
 
 @nb.njit(cache=True, inline="always")
 def _constants(veh):
-    """``(r, 1/r, 1/J, r*Fn, g, sigma_v*g, sigma_w, kb)`` from the vehicle vector.
+    """``(r, 1/r, 1/J, r*Fn, g, sigma_v*g, sigma_w, kb, k_mu, r/J, c_w)`` from the vehicle
+    vector, with the free wheel's ``d(dvr/dt)/dmu = k_mu = -g - r^2*Fn/J`` and ``c_w =
+    (r/J)*sigma_w/r`` (see :func:`_plant_terms`).
 
     Scalars, not array reads: numba reloads array entries after an opaque call."""
     g = veh[_G]
     r = veh[_R]
+    inv_r = 1.0 / r
+    inv_j = 1.0 / veh[_J]
+    r_fn = r * 0.25 * veh[_M] * g
+    r_inv_j = r * inv_j
     return (
         r,
-        1.0 / r,
-        1.0 / veh[_J],
-        r * 0.25 * veh[_M] * g,
+        inv_r,
+        inv_j,
+        r_fn,
         g,
         veh[_SIGMA_V] * g,
         veh[_SIGMA_W],
         veh[_KB],
+        -g - r_inv_j * r_fn,
+        r_inv_j,
+        r_inv_j * veh[_SIGMA_W] * inv_r,
     )
 
 
@@ -198,31 +207,35 @@ def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, wa
     its Jacobian columns for ``vr`` and ``z``::
 
         (fv, fvr, fz, mu, jv_vr, jr_vr, jz_vr, jv_z, jr_z, jz_z)
+
+    With ``dvr/dt = dv/dt - r*domega/dt`` and ``J*domega/dt = r*Fn*mu - sigma_w*omega -
+    kb*pb`` the free wheel's ``dvr/dt`` is affine in ``mu``: ``k_mu*mu + (-sigma_v*g*v +
+    (r/J)*(sigma_w*omega + kb*pb))``, one multiply-add after ``mu`` (the chain a single
+    car waits on). A held wheel (``omega <= 0`` and ``kb*pb >= r*Fn*mu - sigma_w*omega``)
+    has ``dvr/dt = dv/dt`` exactly.
     """
-    r, inv_r, inv_j, r_fn, g, drag, sigma_w, kb = c
+    r, inv_r, inv_j, r_fn, g, drag, sigma_w, kb, k_mu, r_inv_j, c_w = c
     mu, zdot, mu_vr, mu_z, zdot_vr, zdot_z = _friction(
         kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent
     )
     omega = (v - vr) * inv_r
-    fv = -drag * v - g * mu  # 4*Fn/m = g on a flat road
-    torque = r_fn * mu - sigma_w * omega
     brake = kb * pb
-    locked = omega <= 0.0 and brake >= torque  # the brake holds the wheel
-    fw = 0.0 if locked else (torque - brake) * inv_j
+    drag_v = -drag * v
+    fv = drag_v - g * mu  # 4*Fn/m = g on a flat road
+    fr_free = k_mu * mu + (drag_v + r_inv_j * (sigma_w * omega + brake))
+    locked = omega <= 0.0 and brake >= r_fn * mu - sigma_w * omega  # the brake holds it
     jv_vr = -g * mu_vr
     jv_z = -g * mu_z
-    jw_vr = 0.0 if locked else (r_fn * mu_vr + sigma_w * inv_r) * inv_j
-    jw_z = 0.0 if locked else r_fn * mu_z * inv_j
     return (
         fv,
-        fv - r * fw,
+        fv if locked else fr_free,
         zdot,
         mu,
         jv_vr,
-        jv_vr - r * jw_vr,
+        jv_vr if locked else k_mu * mu_vr - c_w,
         zdot_vr,
         jv_z,
-        jv_z - r * jw_z,
+        jv_z if locked else k_mu * mu_z,
         zdot_z,
     )
 

@@ -56,10 +56,12 @@ def observer_constants(op, r, inv_j, sigma_v_g, sigma_w, kb, m, fn, h):
         filter_lag(h, op[TAU_EQ]),
         filter_lag(h, op[TAU_MU]),
         1.0 / fn,
+        1.0 + h * op[G2],  # a of the implicit output error
+        0.5 / (1.0 + h * op[G2]),  # 1/(2a)
     )
 
 
-N_OC = 13  # length of the constant tuple
+N_OC = 15  # length of the constant tuple
 
 
 @nb.njit(cache=True, inline="always")
@@ -67,20 +69,21 @@ def observer_tuple(oc):
     """The array of :func:`observer_constants` back as its tuple (loop-invariant scalars)."""
     return (
         oc[0], oc[1], oc[2], oc[3], oc[4], oc[5], oc[6], oc[7], oc[8], oc[9], oc[10],
-        oc[11], oc[12],
+        oc[11], oc[12], oc[13], oc[14],
     )
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def implicit_output_error(b, a, hk, delta):
-    """``e`` solving ``e*(a + hk/(|e| + delta)) = b`` (module docstring)."""
+def implicit_output_error(b, a, inv_2a, hk, delta):
+    """``e`` solving ``e*(a + hk/(|e| + delta)) = b`` (module docstring); ``inv_2a =
+    1/(2a)``, a constant, so that the vectorised pass divides twice, not three times."""
     b_abs = abs(b)
     q = a * delta + hk - b_abs
     root = math.sqrt(q * q + 4.0 * a * b_abs * delta)
     if q >= 0.0:
         e_abs = 2.0 * b_abs * delta / (q + root)
     else:
-        e_abs = (root - q) / (2.0 * a)
+        e_abs = (root - q) * inv_2a
     return e_abs if b >= 0.0 else -e_abs
 
 
@@ -90,10 +93,13 @@ def observer_substep(oc, omega_hat, v_hat, nu_eq, mu_hat, omega_meas, pb):
     and applied pressure ``pb`` [psi] over it; ``oc`` from :func:`observer_constants`.
     Returns ``(omega_hat, v_hat, nu, nu_eq, mu_hat, e_y)``; ``nu`` and ``nu_eq`` in N.
     """
-    h, g1, g2, big_k, delta, hk, drag, damp_w, kb_over_j, four_over_m, lag_eq, lag_mu, inv_fn = oc
+    (
+        h, g1, _, big_k, delta, hk, drag, damp_w, kb_over_j, four_over_m, lag_eq, lag_mu,
+        inv_fn, a, inv_2a,
+    ) = oc
     # Output error predicted by the injection-free part (explicit), then made implicit.
     omega_free = omega_hat + h * (-damp_w * omega_hat - kb_over_j * pb)
-    e = implicit_output_error(omega_meas - omega_free, 1.0 + h * g2, hk, delta)
+    e = implicit_output_error(omega_meas - omega_free, a, inv_2a, hk, delta)
     if omega_meas <= 0.0 or omega_meas - e < 0.0:
         # The wheel is locked, or the estimated one would turn backwards: the brake (a
         # friction torque) holds both at 0. Friction is then not observable (the brake
