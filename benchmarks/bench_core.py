@@ -5,7 +5,7 @@ of 256 (default steps: 5 ms control period, 0.5 ms physics step), with the obser
 and on, for every built-in friction model; vehicle-periods per second; and the ratio to a
 pure-Python loop of the same maths (`benchmarks/python_reference.py`).
 
-    python benchmarks/bench_core.py [--periods 400] [--repeats 5]
+    python benchmarks/bench_core.py [--periods 400] [--repeats 20]
 
 Targets (issues 2 and 3): one vehicle-period under 2 us inside the core; a batch of 256
 at over 1e6 vehicle-periods/s on one core; the observer adds at most 50 %.
@@ -45,34 +45,37 @@ def _repeater(model_cls):
     return _REPEATERS[model_cls]
 
 
-def time_core(model_name: str, n: int, observer_on: bool, periods: int, repeats: int) -> float:
-    """Best-of-``repeats`` seconds per vehicle-period inside the compiled core."""
+def time_core(model_name: str, n: int, periods: int, repeats: int) -> tuple[float, float]:
+    """Best-of-``repeats`` seconds per vehicle-period inside the compiled core, with the
+    observer off and on, the two timed alternately (the box's speed drifts over seconds,
+    which would otherwise show up in their ratio)."""
     sim = Simulator(model_name, n=n)
     repeat = _repeater(type(sim.model))
-    settings = sim._settings.copy()
-    settings[core.S_OBSERVER] = 1.0 if observer_on else 0.0
     cmd = np.full(n, PRESSURE)
-    best = np.inf
+    best = {False: np.inf, True: np.inf}
     for _ in range(repeats + 1):  # the first run compiles
-        sim.reset(v0=V0)
-        args = (
-            sim._fp,
-            sim._veh,
-            sim._oc,
-            sim.plant,
-            sim.obs,
-            cmd,
-            sim.theta,
-            sim._no_noise,
-            settings,
-            sim._st,
-            sim._ob,
-        )
-        t0 = time.perf_counter()
-        repeat(*args, periods)
-        best = min(best, time.perf_counter() - t0)
-        assert not np.any(sim.stopped)
-    return best / (periods * n)
+        for observer_on in best:
+            settings = sim._settings.copy()
+            settings[core.S_OBSERVER] = 1.0 if observer_on else 0.0
+            sim.reset(v0=V0)
+            args = (
+                sim._fp,
+                sim._veh,
+                sim._oc,
+                sim.plant,
+                sim.obs,
+                cmd,
+                sim.theta,
+                sim._no_noise,
+                settings,
+                sim._st,
+                sim._ob,
+            )
+            t0 = time.perf_counter()
+            repeat(*args, periods)
+            best[observer_on] = min(best[observer_on], time.perf_counter() - t0)
+            assert not np.any(sim.stopped)
+    return best[False] / (periods * n), best[True] / (periods * n)
 
 
 def time_python(model_name: str, periods: int) -> float:
@@ -91,7 +94,7 @@ def time_python(model_name: str, periods: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--periods", type=int, default=400)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=20)
     args = parser.parse_args()
     print(
         f"{'model':22s} {'N':>4s} {'observer':>8s} {'us/veh-period':>14s} "
@@ -101,8 +104,7 @@ def main() -> None:
         py = time_python(name, periods=max(args.periods // 20, 5))
         for n in (1, 256):
             periods = args.periods if n == 1 else args.periods // 4
-            off = time_core(name, n, False, periods, args.repeats)
-            on = time_core(name, n, True, periods, args.repeats)
+            off, on = time_core(name, n, periods, args.repeats)
             for label, t in (("off", off), ("on", on)):
                 extra = f"{(on / off - 1) * 100:+8.0f}%" if label == "on" else ""
                 print(

@@ -417,30 +417,41 @@ def _regular_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _observe_car(oc, st, obs, i, omega_meas, v_stop):
+    """The observer's sub-step of car ``i`` on ``omega_meas`` if the car moved and is
+    still moving (written as selects, so that the loop over cars vectorises)."""
+    run = (st[R_STATUS, i] != FROZEN) & (st[R_V, i] > v_stop)
+    omega_hat, v_hat, nu, nu_eq, mu_hat, e_y = observer_substep(
+        oc,
+        obs[OMEGA_HAT, i],
+        obs[V_HAT, i],
+        obs[NU_EQ, i],
+        obs[MU_HAT, i],
+        omega_meas,
+        st[R_PB, i],
+    )
+    obs[OMEGA_HAT, i] = omega_hat if run else obs[OMEGA_HAT, i]
+    obs[V_HAT, i] = v_hat if run else obs[V_HAT, i]
+    obs[NU, i] = nu if run else obs[NU, i]
+    obs[NU_EQ, i] = nu_eq if run else obs[NU_EQ, i]
+    obs[MU_HAT, i] = mu_hat if run else obs[MU_HAT, i]
+    obs[E_Y, i] = e_y if run else obs[E_Y, i]
+    obs[OMEGA_MEAS, i] = omega_meas if run else obs[OMEGA_MEAS, i]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _observer_pass(oc, inv_r, st, obs, noise, k, omega_noise, v_stop):
     """The observer's sub-step for every car that moved and is still moving, on the
-    wheel speed at the sub-step's end (vectorised: the others keep their values)."""
-    for i in range(st.shape[1]):
-        run = (st[R_STATUS, i] != FROZEN) & (st[R_V, i] > v_stop)
-        omega = (st[R_V, i] - st[R_VR, i]) * inv_r
-        drawn = omega + omega_noise * abs(omega) * noise[i, k]
-        omega_meas = drawn if omega_noise > 0.0 else omega
-        omega_hat, v_hat, nu, nu_eq, mu_hat, e_y = observer_substep(
-            oc,
-            obs[OMEGA_HAT, i],
-            obs[V_HAT, i],
-            obs[NU_EQ, i],
-            obs[MU_HAT, i],
-            omega_meas,
-            st[R_PB, i],
-        )
-        obs[OMEGA_HAT, i] = omega_hat if run else obs[OMEGA_HAT, i]
-        obs[V_HAT, i] = v_hat if run else obs[V_HAT, i]
-        obs[NU, i] = nu if run else obs[NU, i]
-        obs[NU_EQ, i] = nu_eq if run else obs[NU_EQ, i]
-        obs[MU_HAT, i] = mu_hat if run else obs[MU_HAT, i]
-        obs[E_Y, i] = e_y if run else obs[E_Y, i]
-        obs[OMEGA_MEAS, i] = omega_meas if run else obs[OMEGA_MEAS, i]
+    wheel speed at the sub-step's end (vectorised: the others keep their values). The
+    noise-free loop does not touch ``noise``, whose column ``k`` is strided."""
+    if omega_noise > 0.0:
+        for i in range(st.shape[1]):
+            omega = (st[R_V, i] - st[R_VR, i]) * inv_r
+            omega_meas = omega + omega_noise * abs(omega) * noise[i, k]
+            _observe_car(oc, st, obs, i, omega_meas, v_stop)
+    else:
+        for i in range(st.shape[1]):
+            _observe_car(oc, st, obs, i, (st[R_V, i] - st[R_VR, i]) * inv_r, v_stop)
 
 
 _N_PARAMS = 8  # length of the parameter tuple (the longest built-in vector)

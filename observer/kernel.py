@@ -41,12 +41,13 @@ def filter_lag(h, tau):
 
 @nb.njit(cache=True, inline="always")
 def observer_constants(op, r, inv_j, sigma_v_g, sigma_w, kb, m, fn, h):
-    """The constant tuple of :func:`observer_substep` for step ``h`` [s]."""
+    """The constant tuple of :func:`observer_substep` for step ``h`` [s]: ``(h, g1,
+    delta, hk, sigma_v*g, sigma_w/J, kb/J, 4/m, lag_eq, lag_mu, 1/Fn, a, 1/(2a), K/hk)``
+    with ``hk = h*r*K/J`` and ``a = 1 + h*g2``."""
+    a = 1.0 + h * op[G2]
     return (
         h,
         op[G1],
-        op[G2],
-        op[K_GAIN],
         op[DELTA],
         h * r * op[K_GAIN] * inv_j,
         sigma_v_g,
@@ -56,12 +57,11 @@ def observer_constants(op, r, inv_j, sigma_v_g, sigma_w, kb, m, fn, h):
         filter_lag(h, op[TAU_EQ]),
         filter_lag(h, op[TAU_MU]),
         1.0 / fn,
-        1.0 + h * op[G2],  # a of the implicit output error
-        0.5 / (1.0 + h * op[G2]),  # 1/(2a)
+        a,
+        0.5 / a,
+        1.0 / (h * r * inv_j),  # K/hk [N s/rad]: nu from the output-error residual
     )
 
-
-N_OC = 15  # length of the constant tuple
 
 
 @nb.njit(cache=True, inline="always")
@@ -69,7 +69,7 @@ def observer_tuple(oc):
     """The array of :func:`observer_constants` back as its tuple (loop-invariant scalars)."""
     return (
         oc[0], oc[1], oc[2], oc[3], oc[4], oc[5], oc[6], oc[7], oc[8], oc[9], oc[10],
-        oc[11], oc[12], oc[13], oc[14],
+        oc[11], oc[12], oc[13],
     )
 
 
@@ -94,12 +94,13 @@ def observer_substep(oc, omega_hat, v_hat, nu_eq, mu_hat, omega_meas, pb):
     Returns ``(omega_hat, v_hat, nu, nu_eq, mu_hat, e_y)``; ``nu`` and ``nu_eq`` in N.
     """
     (
-        h, g1, _, big_k, delta, hk, drag, damp_w, kb_over_j, four_over_m, lag_eq, lag_mu,
-        inv_fn, a, inv_2a,
+        h, g1, delta, hk, drag, damp_w, kb_over_j, four_over_m, lag_eq, lag_mu, inv_fn, a,
+        inv_2a, k_over_hk,
     ) = oc
     # Output error predicted by the injection-free part (explicit), then made implicit.
     omega_free = omega_hat + h * (-damp_w * omega_hat - kb_over_j * pb)
-    e = implicit_output_error(omega_meas - omega_free, a, inv_2a, hk, delta)
+    b = omega_meas - omega_free
+    e = implicit_output_error(b, a, inv_2a, hk, delta)
     if omega_meas <= 0.0 or omega_meas - e < 0.0:
         # The wheel is locked, or the estimated one would turn backwards: the brake (a
         # friction torque) holds both at 0. Friction is then not observable (the brake
@@ -107,7 +108,8 @@ def observer_substep(oc, omega_hat, v_hat, nu_eq, mu_hat, omega_meas, pb):
         # dead-reckons with it; omega_hat stays at 0 instead of running away.
         v_hat = v_hat + h * (-drag * v_hat - four_over_m * nu_eq)
         return 0.0, v_hat, nu_eq, nu_eq, mu_hat, omega_meas
-    nu = big_k * e / (abs(e) + delta)
+    # nu = K*e/(|e| + delta) = (K/hk)*(b - a*e) by the implicit equation: no division
+    nu = k_over_hk * (b - a * e)
     v_hat = v_hat + h * (-drag * v_hat + g1 * e - four_over_m * nu)
     nu_eq = nu_eq + lag_eq * (nu - nu_eq)
     mu_hat = mu_hat + lag_mu * (nu_eq * inv_fn - mu_hat)

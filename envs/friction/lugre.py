@@ -207,7 +207,12 @@ def _pseudo_static(s, vr, locked, v, theta, p, want_slope, sqrt_exponent):
     """The formula of :func:`pseudo_static_terms` at slip ``s < 1`` and ``vr = s*v``
     (``s = s1`` and ``vr = s1*v`` when ``locked``). Written without early returns and with
     few divisions, so that it vectorises well; every division is guarded (cfuncs raise on
-    1/0)."""
+    1/0).
+
+    ``phi = em/x`` and ``dphi/dx = (-(1 + em) - phi)/x`` are affine in ``em = expm1(-x)``,
+    and so are ``mu`` and its slope: both are taken as ``const + em*coef`` with the
+    constants and coefficients formed while the exponential is computed, so that a
+    single car's step waits one multiply-add after it instead of a dozen operations."""
     h, q = stribeck(vr, p, sqrt_exponent)
     inv_h = 1.0 / h
     inv_theta = 1.0 / theta
@@ -215,22 +220,28 @@ def _pseudo_static(s, vr, locked, v, theta, p, want_slope, sqrt_exponent):
     sig0_l = p[_SIGMA0] * theta * p[_EXTRA]
     gamma = 1.0 - p[_SIGMA1] * theta * vr * inv_h
     x = 0.5 * sig0_l * s * inv_free * inv_h
-    em = vexpm1(-x)  # exp(-x) - 1, reused by the slope
-    inv_x = 1.0 / x if x > 0.0 else 0.0
-    phi = -1.0 if x == 0.0 else em * inv_x
+    em = vexpm1(-x)  # exp(-x) - 1
+    positive = x > 0.0
+    inv_x = 1.0 / x if positive else 0.0
+    phi0 = 0.0 if positive else -1.0  # phi = phi0 + em*inv_x; phi(0) = -1
     h_theta = h * inv_theta
-    mu = h_theta * (1.0 + gamma * phi) + p[_SIGMA2] * vr
+    g_mu = h_theta * gamma
+    mu = (h_theta + p[_SIGMA2] * vr + phi0 * g_mu) + em * (inv_x * g_mu)
     mu_lock = ((h + q * _LOCK_STEP) if locked else h) * inv_theta + p[_SIGMA2] * v
     if not want_slope:
         return (mu_lock if locked else mu), 0.0
-    # d/ds with dh/ds = q/s, dgamma/ds, dx/ds, dphi/dx = (-exp(-x) - phi)/x.
+    # d/ds with dh/ds = q/s, dgamma/ds, dx/ds, dphi/dx = dphi0 + em*dphi1.
+    small = x < 1e-4  # series of dphi/dx there: 1/2 - x/3
+    dphi0 = 0.5 - x * (1.0 / 3.0) if small else -inv_x
+    dphi1 = 0.0 if small else -inv_x * (1.0 + inv_x)
     dgamma = -p[_SIGMA1] * theta * v * (h - q) * inv_h * inv_h
     dx = 0.5 * sig0_l * inv_h * inv_free * (inv_free - q * inv_h)
-    dphi = 0.5 - x * (1.0 / 3.0) if x < 1e-4 else (-(1.0 + em) - phi) * inv_x
-    slope = (
-        (q / s if s > 0.0 else 0.0) * inv_theta * (1.0 + gamma * phi)
-        + h_theta * (dgamma * phi + gamma * dphi * dx)
-        + p[_SIGMA2] * v
+    dh_theta = (q / s if s > 0.0 else 0.0) * inv_theta
+    # slope = dh_theta*(1 + gamma*phi) + h_theta*(dgamma*phi + gamma*dphi*dx) + sigma2*v
+    by_phi = dh_theta * gamma + h_theta * dgamma
+    by_dphi = g_mu * dx
+    slope = (dh_theta + p[_SIGMA2] * v + phi0 * by_phi + dphi0 * by_dphi) + em * (
+        inv_x * by_phi + dphi1 * by_dphi
     )
     slope_zero = (p[_SIGMA1] + p[_SIGMA2]) * v + p[_SIGMA0] * p[_EXTRA] / 4.0
     return (mu_lock if locked else mu), (slope_zero if s <= 0.0 else slope)
