@@ -7,6 +7,10 @@ pure-Python loop of the same maths (`benchmarks/python_reference.py`).
 
     python benchmarks/bench_core.py [--periods 400] [--repeats 20]
 
+The shared box's speed drifts by up to 2 x over minutes (a neighbour's load), which
+moves every absolute figure with it; the pure-Python reference's time, printed per
+model, shows the state the box was in.
+
 Targets (issues 2 and 3): one vehicle-period under 2 us inside the core; a batch of 256
 at over 1e6 vehicle-periods/s on one core; the observer adds at most 50 %.
 """
@@ -102,6 +106,7 @@ def main() -> None:
     )
     for name in BUILTIN_MODELS:
         py = time_python(name, periods=max(args.periods // 20, 5))
+        print(f"{name:22s} pure-Python reference: {py * 1e6:.0f} us/veh-period")
         for n in (1, 256):
             periods = args.periods if n == 1 else args.periods // 4
             off, on = time_core(name, n, periods, args.repeats)
