@@ -60,10 +60,9 @@ from .friction.base import (
     KERNEL_PARAMETER_BASED,
     KERNEL_PSEUDO_STATIC,
     KERNEL_USER,
-    V_EPS,
 )
 from .friction.lugre import _ALPHA, lugre_dynamic_terms, pseudo_static_vr_terms
-from .friction.parameter_based import parameter_based_terms
+from .friction.parameter_based import parameter_based_vr_terms
 
 # Columns of the plant state array ``plant[N, N_PLANT]``.
 V, OMEGA, Z, X, T, MU, PB = range(7)
@@ -79,22 +78,6 @@ _D_Z = 1e-9  # [m] finite-difference step in z for user models with state
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _slip_of(vr, v):
-    """``(sign, |slip|, saturated, v_eff)`` for a static model: ``slip = vr/max(v,
-    V_EPS)``, odd extension, ``|slip|`` saturated at 1."""
-    v_eff = max(v, V_EPS)
-    s = vr / v_eff
-    sign = 1.0
-    if s < 0.0:
-        sign = -1.0
-        s = -s
-    saturated = s > 1.0
-    if saturated:
-        s = 1.0
-    return sign, s, saturated, v_eff
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
 def _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent):
     mu, slope = pseudo_static_vr_terms(abs(vr), v, theta, pt, want, sqrt_exponent)
     return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
@@ -102,9 +85,8 @@ def _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _parameter_based_friction(pt, vr, v, theta, want):
-    sign, s, saturated, v_eff = _slip_of(vr, v)
-    mu, slope = parameter_based_terms(s, v, theta, pt, want)
-    return sign * mu, 0.0, (0.0 if saturated else slope) / v_eff, 0.0, 0.0, 0.0
+    mu, slope = parameter_based_vr_terms(abs(vr), v, theta, pt, want)
+    return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")

@@ -85,7 +85,7 @@ def _emit_exp_parts(b: ir.IRBuilder, x):
 
 def _emit_exp(b: ir.IRBuilder, x):
     above, below, scale, top, em = _emit_exp_parts(b, x)
-    y = b.fmul(b.fmul(b.fadd(_c(1.0), em), scale), b.select(top, _c(2.0), _c(1.0)))
+    y = b.fmul(_fma(b, em, scale, scale), b.select(top, _c(2.0), _c(1.0)))  # (1 + em)*2^k
     return b.select(above, _c(math.inf), b.select(below, _c(0.0), y))
 
 

@@ -20,7 +20,7 @@ from envs.friction.lugre import (
     pseudo_static_terms,
     pseudo_static_vr_terms,
 )
-from envs.friction.parameter_based import parameter_based_terms
+from envs.friction.parameter_based import parameter_based_terms, parameter_based_vr_terms
 
 SLIPS = [0.02, 0.1, 0.2, 0.5, 1.0]
 PSEUDO_STATIC_TABLE = {  # MODEL.md 3.2, v = 20 m/s: mu at SLIPS, peak slip, peak mu
@@ -141,6 +141,19 @@ def test_pseudo_static_vr_terms_equal_the_slip_form():
             )
             beyond = pseudo_static_vr_terms(1.5 * v, v, theta, p, True)
             assert beyond == (locked[0], 0.0)  # saturated at slip 1: flat
+
+
+def test_parameter_based_vr_terms_equal_the_slip_form():
+    p = make_friction_model("parameter_based").param_vector()
+    for v in (0.6, 5.0, 40.0):
+        for theta in (0.5, 1.0, 4.0):
+            for s in (0.0, 1e-6, 0.03, 0.2125, 0.7, 1.0 - 1e-7, 1.0):
+                mu, slope = parameter_based_terms(s, v, theta, p, True)
+                mu_vr, slope_vr = parameter_based_vr_terms(s * v, v, theta, p, True)
+                assert mu_vr == pytest.approx(mu, rel=1e-12, abs=1e-15)
+                assert slope_vr == pytest.approx(slope / v, rel=1e-9, abs=1e-12)
+            beyond = parameter_based_vr_terms(1.5 * v, v, theta, p, True)
+            assert beyond == (pytest.approx(parameter_based_terms(1.0, v, theta, p, False)[0]), 0.0)
 
 
 def test_dynamic_partials_match_finite_differences():

@@ -98,7 +98,8 @@ def lugre_dynamic_terms(vr, v, z, theta, p, want_slope, sqrt_exponent=False):
     vr_abs = abs(vr)
     h, q = stribeck(vr_abs, p, sqrt_exponent)
     inv_h = 1.0 / h
-    a = theta * p[_SIGMA0] * vr_abs * inv_h + p[_EXTRA] * abs(v - vr)
+    # a divided by h itself, not times inv_h: a multiply less on the chain after h
+    a = theta * p[_SIGMA0] * vr_abs / h + p[_EXTRA] * abs(v - vr)
     zdot = vr - a * z
     mu = p[_SIGMA0] * z + p[_SIGMA1] * zdot + p[_SIGMA2] * vr
     if not want_slope:
@@ -219,7 +220,7 @@ def _pseudo_static(s, vr, locked, v, theta, p, want_slope, sqrt_exponent):
     inv_free = 1.0 / (1.0 - s)  # s <= 1 - 1e-6
     sig0_l = p[_SIGMA0] * theta * p[_EXTRA]
     gamma = 1.0 - p[_SIGMA1] * theta * vr * inv_h
-    x = 0.5 * sig0_l * s * inv_free * inv_h
+    x = 0.5 * sig0_l * s * inv_free / h  # by h itself: a multiply less on the chain
     em = vexpm1(-x)  # exp(-x) - 1
     positive = x > 0.0
     inv_x = 1.0 / x if positive else 0.0

@@ -55,6 +55,28 @@ def parameter_based_terms(slip, v, theta, p, want_slope):
     return (mu if slip > 0.0 else 0.0), slope
 
 
+_LOG_S_ZERO = -20.72326583694641  # ln(_S_ZERO)
+
+
+@nb.njit(cache=True, inline="always")
+def parameter_based_vr_terms(vr_abs, v, theta, p, want_slope):
+    """:func:`parameter_based_terms` at ``slip = |vr|/max(v, V_EPS)`` (saturated at 1),
+    from ``|vr|`` [m/s]: ``(mu, dmu/d|vr|)``, for the core.
+
+    ``ln(slip)`` is taken as ``ln|vr| - ln(v_eff)``: the two logarithms run side by side
+    instead of after the slip's division, which a single car's step would wait for."""
+    v_eff = max(v, V_EPS)
+    zero = vr_abs <= 0.0
+    saturated = vr_abs >= v_eff
+    s = _S_ZERO if zero else (1.0 if saturated else vr_abs / v_eff)
+    log_s = _LOG_S_ZERO if zero else (0.0 if saturated else vlog(vr_abs) - vlog(v_eff))
+    mu = p[0] / theta * vexp(-p[1] * s + (p[2] * s + p[3]) * log_s - p[4] * v)
+    if not want_slope:
+        return (0.0 if zero else mu), 0.0
+    slope = mu * (-p[1] + p[2] * log_s + (p[2] * s + p[3]) / s)
+    return (0.0 if zero else mu), (0.0 if vr_abs > v_eff else slope) * (1.0 / v_eff)
+
+
 def _parameter_based_curve(slip, v, theta, p):
     return parameter_based_terms(slip, v, theta, p, False)[0]
 
