@@ -20,7 +20,7 @@ import numpy as np
 from observer.kernel import E_Y, MU_HAT, OMEGA_HAT, OMEGA_MEAS, V_HAT
 
 from . import core
-from .simulator import _entry
+from .simulator import model_binding
 
 OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
 OBS_LOW = np.array([0.0, -3.0, -1.0, -1.0, 0.0], dtype=np.float32)
@@ -152,9 +152,11 @@ def episode_entry(model_cls):
              actions, rc, v0, d_ref, prev, info, observation)
 
     maps ``actions[N, 1]`` (finite) to ``cmd = (clip(a, -1, 1) + 1)/2 * p_max``, runs the
-    core (:func:`envs.simulator._entry`) and :func:`read_period`."""
+    core (:func:`envs.core.advance`) and :func:`read_period`. It calls the core itself,
+    not the Simulator's entry, so that an env process compiles one closure per model
+    (about 1 s from numba's disk cache), not two."""
     if model_cls not in _ENTRIES:
-        run = _entry(model_cls)
+        kid, force, has_state = model_binding(model_cls)
 
         @nb.njit(_nrt=False)
         def step(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
@@ -165,7 +167,10 @@ def episode_entry(model_cls):
                 prev[P_V, i] = plant[i, core.V]
                 prev[P_X, i] = plant[i, core.X]
                 prev[P_PB, i] = plant[i, core.PB]
-            run(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob)
+            core.advance(
+                kid, force, fp, has_state, veh, oc, plant, obs, cmd, theta, noise, settings,
+                st, ob,
+            )
             read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation)
 
         _ENTRIES[model_cls] = step

@@ -40,6 +40,12 @@ DEFAULT_V_FINE = 2.0  # [m/s] below it each sub-step is split in ceil(v_fine/v) 
 _ENTRIES: dict[type, object] = {}
 
 
+def model_binding(model_cls: type[FrictionModel]) -> tuple:
+    """``(kernel_id, compiled force, has_state)``: what :func:`envs.core.advance` needs to
+    know of a friction model class, for compiled closures to bind as constants."""
+    return model_cls.kernel_id, model_cls.compiled()[1], model_cls.has_state
+
+
 def _entry(model_cls: type[FrictionModel]):
     """A compiled entry point with the model's ``force`` bound as a constant.
 
@@ -47,9 +53,7 @@ def _entry(model_cls: type[FrictionModel]):
     argument typing per call; this small closure (compiled once per model class and
     process) hides it."""
     if model_cls not in _ENTRIES:
-        force = model_cls.compiled()[1]
-        kid = model_cls.kernel_id
-        has_state = model_cls.has_state
+        kid, force, has_state = model_binding(model_cls)
 
         @nb.njit(_nrt=False)
         def run(fp, veh, oc, plant, obs, pressure_cmd, theta, noise, settings, st, ob):
