@@ -72,6 +72,7 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self._actions = np.zeros((self.num_envs, 1))
         self._all_true = np.ones(self.num_envs, dtype=bool)
         self._all_true.flags.writeable = False
+        self._masks = self._term_masks = None
 
     def reset(self, *, seed=None, options: dict | None = None):
         super().reset(seed=seed if isinstance(seed, (int, type(None))) else None)
@@ -122,8 +123,9 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         """Gymnasium's ``_key`` masks (every sub-env has every key), nested dicts
         included. One all-true array serves them all; it is read-only, so that changing
         a mask in place raises instead of changing the others."""
-        for key, value in list(info.items()):
-            if isinstance(value, dict):
-                self._with_masks(value)
-            info[f"_{key}"] = self._all_true
+        if self._masks is None:  # the keys are the same at every step
+            self._masks = {f"_{k}": self._all_true for k in info}
+            self._term_masks = {f"_{k}": self._all_true for k in info["reward_terms"]}
+        info["reward_terms"].update(self._term_masks)
+        info.update(self._masks)
         return info
