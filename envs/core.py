@@ -223,10 +223,14 @@ def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, wa
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _solve_w(w, bv, br, bz):
+def _solve_w(w, bv, br, bz, static):
     """Solve ``W k = b`` for ``W = I - gamma*h*Jhat`` given as
-    ``w = (a11, a12, a21, a22, c1, c2, 1/det)`` (the (vr, z) block and the v row)."""
+    ``w = (a11, a12, a21, a22, c1, c2, 1/det)`` (the (vr, z) block and the v row).
+    ``static`` (a compile-time constant): no z, so ``kz = 0`` and ``kr = br/det``."""
     a11, a12, a21, a22, c1, c2, inv_det = w
+    if static:
+        k_r = br * inv_det
+        return bv + c1 * k_r, k_r, 0.0
     kr = ((1.0 - a22) * br + a12 * bz) * inv_det
     kz = ((1.0 - a11) * bz + a21 * br) * inv_det
     return bv + c1 * kr + c2 * kz, kr, kz
@@ -242,9 +246,13 @@ def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, sqrt_e
         kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, True, sqrt_exponent
     )
     gh = _GAMMA * h
+    # No z for the static built-in models (a compile-time constant): W is then its vr
+    # entry and the v row, and the solve does not wait for the z terms, which are 0.
+    static = kid == KERNEL_PSEUDO_STATIC or kid == KERNEL_PARAMETER_BASED
     a11, a12, a21, a22 = gh * jr_vr, gh * jr_z, gh * jz_vr, gh * jz_z
-    w = (a11, a12, a21, a22, gh * jv_vr, gh * jv_z, 1.0 / ((1.0 - a22) * (1.0 - a11) - a12 * a21))
-    k1v, k1r, k1z = _solve_w(w, fv, fr, fz)
+    det = (1.0 - a11) if static else (1.0 - a22) * (1.0 - a11) - a12 * a21
+    w = (a11, a12, a21, a22, gh * jv_vr, gh * jv_z, 1.0 / det)
+    k1v, k1r, k1z = _solve_w(w, fv, fr, fz, static)
     fvs, frs, fzs, _, _, _, _, _, _, _ = _plant_terms(
         kid,
         force,
@@ -261,7 +269,7 @@ def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, sqrt_e
         False,
         sqrt_exponent,
     )
-    k2v, k2r, k2z = _solve_w(w, fvs - 2.0 * k1v, frs - 2.0 * k1r, fzs - 2.0 * k1z)
+    k2v, k2r, k2z = _solve_w(w, fvs - 2.0 * k1v, frs - 2.0 * k1r, fzs - 2.0 * k1z, static)
     return (
         v + h * (1.5 * k1v + 0.5 * k2v),
         vr + h * (1.5 * k1r + 0.5 * k2r),
