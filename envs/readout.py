@@ -58,7 +58,9 @@ def episode_constants(config: dict, r: float) -> np.ndarray:
 
 @nb.njit(cache=True, inline="always")
 def _clip(x, low, high):
-    return min(max(x, low), high)
+    """``x`` clipped to ``[low, high]`` (the bounds are numba constants: the arrays
+    ``OBS_LOW`` and ``OBS_HIGH`` are frozen in at compile time)."""
+    return min(max(x, float(low)), float(high))
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -95,11 +97,11 @@ def read_state(plant, obs, theta, rc, info, observation, i):
     info[I_PRESSURE, i] = pb
     info[I_LOCKED, i] = 1.0 if locked else 0.0
     scale = rc[RC_V_SCALE]
-    observation[i, 0] = _clip(r * omega_m / scale, 0.0, 2.0)
-    observation[i, 1] = _clip(obs[i, MU_HAT], -3.0, 3.0)
-    observation[i, 2] = _clip(v_hat / scale, -1.0, 2.0)
-    observation[i, 3] = _clip(slip_hat, -1.0, 1.0)
-    observation[i, 4] = _clip(pb / rc[RC_P_MAX], 0.0, 1.0)
+    observation[i, 0] = _clip(r * omega_m / scale, OBS_LOW[0], OBS_HIGH[0])
+    observation[i, 1] = _clip(obs[i, MU_HAT], OBS_LOW[1], OBS_HIGH[1])
+    observation[i, 2] = _clip(v_hat / scale, OBS_LOW[2], OBS_HIGH[2])
+    observation[i, 3] = _clip(slip_hat, OBS_LOW[3], OBS_HIGH[3])
+    observation[i, 4] = _clip(pb / rc[RC_P_MAX], OBS_LOW[4], OBS_HIGH[4])
     return locked
 
 
