@@ -158,8 +158,8 @@ def _friction_overload(kid, force, fp, pt, work, has_state, vr, v, z, theta, wan
 @nb.njit(cache=True, inline="always")
 def _constants(veh):
     """``(r, 1/r, 1/J, r*Fn, g, sigma_v*g, sigma_w, kb, k_mu, r/J, c_w)`` from the vehicle
-    vector, with the free wheel's ``d(dvr/dt)/dmu = k_mu = -g - r^2*Fn/J`` and ``c_w =
-    (r/J)*sigma_w/r`` (see :func:`_plant_terms`).
+    vector, with the free wheel's ``d(dvr/dt)/dmu = k_mu = -g - r^2*Fn/J`` and
+    ``-d(dvr/dt)/dvr = c_w = sigma_w/J`` at fixed ``mu`` (see :func:`_plant_terms`).
 
     Scalars, not array reads: numba reloads array entries after an opaque call."""
     g = veh[_G]
@@ -179,7 +179,7 @@ def _constants(veh):
         veh[_KB],
         -g - r_inv_j * r_fn,
         r_inv_j,
-        r_inv_j * veh[_SIGMA_W] * inv_r,
+        veh[_SIGMA_W] * inv_j,
     )
 
 
