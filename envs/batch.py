@@ -31,6 +31,32 @@ def _simulator(config: dict, n: int) -> Simulator:
     )
 
 
+def _info_dict(values: list) -> dict:
+    """The ``info`` dict from one car's column of ``info_values`` (as Python floats)."""
+    (
+        v, omega, slip, mu, mu_hat, v_hat, omega_hat, omega_m, slip_hat, e_y, x, t,
+        theta, pb, locked, d, lock, rate, energy, _,
+    ) = values
+    return {
+        "v": v,
+        "omega": omega,
+        "slip": slip,
+        "mu": mu,
+        "mu_hat": mu_hat,
+        "v_hat": v_hat,
+        "omega_hat": omega_hat,
+        "omega_measured": omega_m,
+        "slip_hat": slip_hat,
+        "e_y": e_y,
+        "distance": x,
+        "time": t,
+        "theta": theta,
+        "pressure": pb,
+        "locked": locked > 0.5,
+        "reward_terms": {"distance": d, "lock": lock, "pressure_rate": rate, "energy": energy},
+    }
+
+
 class BrakingBatch:
     """The episodes of ``n`` cars under one resolved config (see :mod:`envs.config`).
 
@@ -137,9 +163,11 @@ class BrakingBatch:
         noise = self.rngs[0].standard_normal((1, sim.n_sub)) if self._noisy else sim._no_noise
         self._actions[0, 0] = action
         self._run(self._actions, noise)
-        info = self.info(0)
-        reward = float(self.info_values[readout.I_REWARD, 0])
-        return self.observation_values[0].copy(), reward, info["v"] <= sim.v_stop, info
+        values = self.info_values[:, 0].tolist()  # one read of the car's column
+        terminated = values[readout.I_V] <= sim.v_stop
+        return self.observation_values[0].copy(), values[readout.I_REWARD], terminated, (
+            _info_dict(values)
+        )
 
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
         sim = self.sim
@@ -160,28 +188,7 @@ class BrakingBatch:
 
     def info(self, i: int) -> dict:
         """The ``info`` dict of car ``i`` (true state, estimates and reward terms)."""
-        (
-            v, omega, slip, mu, mu_hat, v_hat, omega_hat, omega_m, slip_hat, e_y, x, t,
-            theta, pb, locked, d, lock, rate, energy, _,
-        ) = self.info_values[:, i].tolist()
-        return {
-            "v": v,
-            "omega": omega,
-            "slip": slip,
-            "mu": mu,
-            "mu_hat": mu_hat,
-            "v_hat": v_hat,
-            "omega_hat": omega_hat,
-            "omega_measured": omega_m,
-            "slip_hat": slip_hat,
-            "e_y": e_y,
-            "distance": x,
-            "time": t,
-            "theta": theta,
-            "pressure": pb,
-            "locked": locked > 0.5,
-            "reward_terms": {"distance": d, "lock": lock, "pressure_rate": rate, "energy": energy},
-        }
+        return _info_dict(self.info_values[:, i].tolist())
 
     def infos(self) -> dict:
         """Vector-env ``info``: each key of :meth:`info` as an array of shape (n,), and
