@@ -20,7 +20,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from envs import MAX_EPISODE_STEPS
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
-from envs.params import check_count
+from envs.params import check_count, check_num_threads
 from envs.readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
 
 
@@ -28,18 +28,19 @@ class BrakingVecEnv(VecEnv):
     """N braking cars as an SB3 ``VecEnv``; see :func:`make_sb3_vec_env`."""
 
     def __init__(self, num_envs: int, max_episode_steps: int | None = MAX_EPISODE_STEPS,
-                 full_info: bool = True, **config) -> None:
+                 full_info: bool = True, num_threads: int = 1, **config) -> None:
         num_envs = check_count("num_envs", num_envs)
+        num_threads = check_num_threads(num_threads)
         self.render_mode = None
         self._base_config = resolve_config(config)
         self.config = self._base_config
-        self._batch = BrakingBatch(self.config, num_envs)
+        self._batch = BrakingBatch(self.config, num_envs, num_threads)
         self.max_episode_steps = max_episode_steps
         self.full_info = full_info
         self.observation_names = OBSERVATION_NAMES
         self._rngs: list = [None] * num_envs
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
-        self._actions = np.zeros((num_envs, 1))
+        self._actions = None  # set by step_async
         super().__init__(
             num_envs,
             spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32),
@@ -65,10 +66,7 @@ class BrakingVecEnv(VecEnv):
         return self._batch.observations()
 
     def step_async(self, actions: np.ndarray) -> None:
-        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        if a.shape[1] != 1 or not np.all(np.isfinite(a)):
-            raise ValueError(f"actions must be finite, of shape ({self.num_envs}, 1)")
-        self._actions[:] = a
+        self._actions = self._batch.load_actions(actions)
 
     def step_wait(self):
         batch = self._batch
@@ -125,15 +123,20 @@ class BrakingVecEnv(VecEnv):
 
 
 def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, full_info: bool = True,
-                     max_episode_steps: int | None = MAX_EPISODE_STEPS, **config) -> BrakingVecEnv:
+                     max_episode_steps: int | None = MAX_EPISODE_STEPS, num_threads: int = 1,
+                     **config) -> BrakingVecEnv:
     """An SB3 ``VecEnv`` of ``num_envs`` braking cars under one config (the keys of
     :func:`envs.config.default_config`); car ``i`` seeded ``seed + i``.
 
     ``full_info=False`` skips building the per-car ``info`` dicts (only
     ``TimeLimit.truncated`` and ``terminal_observation`` are filled in), for training
-    throughput; ``VecMonitor`` and ``evaluate_policy`` work either way."""
+    throughput; ``VecMonitor`` and ``evaluate_policy`` work either way.
+
+    ``num_threads``: how many of numba's threads step the cars (contiguous groups of
+    cars, one per thread; the results are the same to the bit). 1 by default, which
+    leaves the other cores to the learner (PyTorch)."""
     env = BrakingVecEnv(num_envs, max_episode_steps=max_episode_steps, full_info=full_info,
-                        **config)
+                        num_threads=num_threads, **config)
     if seed is not None:
         env.seed(seed)
     return env

@@ -2,8 +2,9 @@
 
 Prints steps per second of: ``gymnasium.make("CartPole-v1")``;
 ``gymnasium.make("QuarterCarBraking-v0")``; the native vector env at N = 256
-(``gymnasium.make_vec``); Gymnasium's ``SyncVectorEnv`` of 256 single envs; the SB3
-adapter at N = 256 and SB3's ``DummyVecEnv`` of 256 single envs; and the ratios.
+(``gymnasium.make_vec``), on one thread and on all of numba's (``num_threads``);
+Gymnasium's ``SyncVectorEnv`` of 256 single envs; the SB3 adapter at N = 256 and SB3's
+``DummyVecEnv`` of 256 single envs; and the ratios.
 
     python benchmarks/bench_env.py [--seconds 2] [--n 256]
 
@@ -17,6 +18,7 @@ import argparse
 import time
 
 import gymnasium as gym
+import numba as nb
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -70,8 +72,13 @@ def main() -> None:
     cart = single_rate("CartPole-v1", s, 1)
     ours = single_rate("QuarterCarBraking-v0", s, np.array([ACTION], np.float32), **CONFIG)
     native = vector_rate(gym.make_vec("QuarterCarBraking-v0", num_envs=n, **CONFIG), n, s)
-    sync = vector_rate(gym.make_vec("QuarterCarBraking-v0", num_envs=n, vectorization_mode="sync",
-                                    **CONFIG), n, s)
+    threads = nb.config.NUMBA_NUM_THREADS
+    native_threaded = vector_rate(
+        gym.make_vec("QuarterCarBraking-v0", num_envs=n, num_threads=threads, **CONFIG), n, s
+    )
+    sync = vector_rate(
+        gym.make_vec("QuarterCarBraking-v0", num_envs=n, vectorization_mode="sync", **CONFIG), n, s
+    )
     adapter = sb3_rate(make_sb3_vec_env(n, seed=0, full_info=False, **CONFIG), n, s)
     adapter_full = sb3_rate(make_sb3_vec_env(n, seed=0, **CONFIG), n, s)
     dummy = DummyVecEnv([lambda: gym.make("QuarterCarBraking-v0", **CONFIG) for _ in range(n)])
@@ -80,6 +87,7 @@ def main() -> None:
         ("CartPole-v1 (gymnasium.make)", cart),
         ("QuarterCarBraking-v0 (gymnasium.make)", ours),
         (f"native vector env, N={n}", native),
+        (f"native vector env, N={n}, {threads} threads", native_threaded),
         (f"SyncVectorEnv, N={n}", sync),
         (f"SB3 adapter, N={n}, full_info=False", adapter),
         (f"SB3 adapter, N={n}, full_info=True", adapter_full),
@@ -89,6 +97,7 @@ def main() -> None:
         print(f"{name:42s} {rate:12.0f} steps/s  {1e6 / rate:9.2f} us/step")
     print(f"step cost ours / CartPole:        {cart / ours:6.2f}  (target <= 1.5)")
     print(f"native vector / single env:       {native / ours:6.2f}  (target >= 30)")
+    print(f"  with {threads} threads:                {native_threaded / ours:6.2f}")
     print(f"native vector / SyncVectorEnv:    {native / sync:6.2f}  (target >= 20)")
     print(f"SB3 adapter / DummyVecEnv:        {adapter / dummy_rate:6.2f}")
 

@@ -10,23 +10,34 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import readout
+from observer.kernel import N_OBS
+
+from . import core, readout
 from .config import resolve_config
 from .readout import INFO_KEYS, N_INFO, REWARD_TERMS
 from .road import RoadProfile
 from .simulator import Simulator
 
 _PHYSICS_KEYS = (
-    "friction_model", "observer", "control_dt", "physics_dt", "v_stop", "actuator_tau",
+    "friction_model",
+    "observer",
+    "control_dt",
+    "physics_dt",
+    "v_stop",
+    "actuator_tau",
     "omega_noise",
 )
 
 
 def _simulator(config: dict, n: int) -> Simulator:
     return Simulator(
-        config["friction_model"], n, observer=config["observer"],
-        control_dt=config["control_dt"], physics_dt=config["physics_dt"],
-        v_stop=config["v_stop"], actuator_tau=config["actuator_tau"],
+        config["friction_model"],
+        n,
+        observer=config["observer"],
+        control_dt=config["control_dt"],
+        physics_dt=config["physics_dt"],
+        v_stop=config["v_stop"],
+        actuator_tau=config["actuator_tau"],
         omega_noise=config["omega_noise"],
     )
 
@@ -34,8 +45,26 @@ def _simulator(config: dict, n: int) -> Simulator:
 def _info_dict(values: list) -> dict:
     """The ``info`` dict from one car's column of ``info_values`` (as Python floats)."""
     (
-        v, omega, slip, mu, mu_hat, v_hat, omega_hat, omega_m, slip_hat, e_y, x, t,
-        theta, pb, locked, d, lock, rate, energy, _,
+        v,
+        omega,
+        slip,
+        mu,
+        mu_hat,
+        v_hat,
+        omega_hat,
+        omega_m,
+        slip_hat,
+        e_y,
+        x,
+        t,
+        theta,
+        pb,
+        locked,
+        d,
+        lock,
+        rate,
+        energy,
+        _,
     ) = values
     return {
         "v": v,
@@ -62,10 +91,14 @@ class BrakingBatch:
 
     Every control period is one compiled call (:func:`envs.readout.episode_entry`) that
     also fills ``info_values[N_INFO, n]`` and ``observation_values[n, 5]``, from which the
-    read-outs below are built."""
+    read-outs below are built. With ``num_threads > 1`` the call splits the cars into that
+    many contiguous groups (at most ``n``) and runs them on numba's threads; the results
+    are the same to the bit."""
 
-    def __init__(self, config: dict, n: int) -> None:
+    def __init__(self, config: dict, n: int, num_threads: int = 1) -> None:
         self.n = n
+        self.num_threads = num_threads
+        self._bounds = readout.chunk_bounds(n, num_threads)
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.v0 = np.ones(n)
         self.d_ref = np.ones(n)  # [m] v0^2/(2g): scale of the distance reward
@@ -75,9 +108,12 @@ class BrakingBatch:
         self.reward_terms = {
             k: self.info_values[readout.I_TERMS + j] for j, k in enumerate(REWARD_TERMS)
         }
-        self._actions = np.zeros((n, 1))
+        self._actions = np.zeros((n, 1))  # step_one's
+        self._batch_actions = np.zeros((n, 1))  # load_actions'
         self._cmd = np.zeros(n)
         self._prev = np.zeros((3, n))
+        self._st = np.zeros(core.N_SCRATCH * n)  # the core's scratch, flat (see episode_entry)
+        self._ob = np.zeros(N_OBS * n)
         self.config = config
         self._adopt(config, rebuild=True)
 
@@ -88,7 +124,10 @@ class BrakingBatch:
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._step = readout.episode_entry(type(self.sim.model))
+        self._step = self._entry()
+
+    def _entry(self):
+        return readout.episode_entry(type(self.sim.model), threaded=len(self._bounds) > 2)
 
     # -- configuration -----------------------------------------------------------
     def reconfigure(self, config: dict) -> None:
@@ -98,7 +137,7 @@ class BrakingBatch:
     def _adopt(self, config: dict, rebuild: bool) -> None:
         if rebuild:
             self.sim = _simulator(config, self.n)
-            self._step = readout.episode_entry(type(self.sim.model))
+            self._step = self._entry()
         self.config = config
         self._rc = readout.episode_constants(config, self.sim.vehicle.r)
         theta = config["theta"]
@@ -125,19 +164,43 @@ class BrakingBatch:
         v0 = float(rng.uniform(*v0)) if isinstance(v0, tuple) else v0
         sim = self.sim
         sim.reset(
-            v0=v0, theta=theta0, v_hat0_offset=cfg["v_hat0_offset"],
-            omega_hat0_offset=cfg["omega_hat0_offset"], index=i,
+            v0=v0,
+            theta=theta0,
+            v_hat0_offset=cfg["v_hat0_offset"],
+            omega_hat0_offset=cfg["omega_hat0_offset"],
+            index=i,
         )
         self.v0[i] = v0
         self.d_ref[i] = v0 * v0 / (2.0 * sim.vehicle.g)
         readout.read_reset(
-            sim.plant, sim.obs, sim.theta, self._rc, self.info_values,
-            self.observation_values, i,
+            sim.plant,
+            sim.obs,
+            sim.theta,
+            self._rc,
+            self.info_values,
+            self.observation_values,
+            i,
         )
 
+    def load_actions(self, actions) -> np.ndarray:
+        """Copy a batch of actions (``n`` numbers, shape (n,) or (n, 1)) into the batch's
+        float64 array (n, 1) and return it; a ``ValueError`` names what is wrong unless
+        they are ``n`` finite numbers."""
+        a = np.asarray(actions)
+        if a.size != self.n or (a.ndim == 2 and a.shape[1] != 1) or a.ndim > 2:
+            raise ValueError(f"actions must have shape ({self.n}, 1), got {a.shape}")
+        np.copyto(self._batch_actions, a.reshape(self.n, 1), casting="same_kind")
+        if not readout.all_finite(self._batch_actions):
+            bad = np.flatnonzero(~np.isfinite(self._batch_actions[:, 0]))
+            raise ValueError(
+                f"actions must be finite numbers; sub-envs {bad[:8].tolist()} got "
+                f"{self._batch_actions[bad[:8], 0].tolist()}" + (" ..." if bad.size > 8 else "")
+            )
+        return self._batch_actions
+
     def step(self, actions: np.ndarray, frozen: np.ndarray | None = None) -> np.ndarray:
-        """Apply ``actions`` (shape (n, 1), validated by the caller: finite) for one
-        control period; returns ``terminated`` (the car reached the stopping speed).
+        """Apply ``actions`` (from :meth:`load_actions`) for one control period; returns
+        ``terminated`` (the car reached the stopping speed).
 
         Cars listed in ``frozen`` (indices, set at rest by the caller) draw no noise."""
         sim = self.sim
@@ -165,16 +228,35 @@ class BrakingBatch:
         self._run(self._actions, noise)
         values = self.info_values[:, 0].tolist()  # one read of the car's column
         terminated = values[readout.I_V] <= sim.v_stop
-        return self.observation_values[0].copy(), values[readout.I_REWARD], terminated, (
-            _info_dict(values)
+        return (
+            self.observation_values[0].copy(),
+            values[readout.I_REWARD],
+            terminated,
+            (_info_dict(values)),
         )
 
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
         sim = self.sim
         self._step(
-            sim._fp, sim._veh, sim._oc, sim.plant, sim.obs, self._cmd, sim.theta, noise,
-            sim._settings, sim._st, sim._ob, actions, self._rc, self.v0, self.d_ref,
-            self._prev, self.info_values, self.observation_values,
+            sim._fp,
+            sim._veh,
+            sim._oc,
+            sim.plant,
+            sim.obs,
+            self._cmd,
+            sim.theta,
+            noise,
+            sim._settings,
+            self._st,
+            self._ob,
+            actions,
+            self._rc,
+            self.v0,
+            self.d_ref,
+            self._prev,
+            self.info_values,
+            self.observation_values,
+            self._bounds,
         )
 
     # -- read-outs ---------------------------------------------------------------

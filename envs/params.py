@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import astuple, dataclass, fields
 
+import numba
 import numpy as np
 
 VEHICLE_FIELDS = ("r", "J", "m", "sigma_v", "sigma_w", "kb", "g")
@@ -26,6 +27,23 @@ def check_count(name: str, value) -> int:
     """``value`` as an int, or ``ValueError`` naming ``name`` unless it is an integer >= 1."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def check_num_threads(value) -> int:
+    """``value`` as an int, or ``ValueError`` unless it is an integer from 1 to the number
+    of threads numba may start (``numba.config.NUMBA_NUM_THREADS``: the cores, unless the
+    environment variable ``NUMBA_NUM_THREADS`` sets it)."""
+    limit = numba.config.NUMBA_NUM_THREADS
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, np.integer))
+        or not 1 <= value <= limit
+    ):
+        raise ValueError(
+            f"num_threads must be an integer from 1 to {limit} (NUMBA_NUM_THREADS), "
+            f"got {value!r}"
+        )
     return int(value)
 
 

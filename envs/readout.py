@@ -14,10 +14,12 @@ and the env's docstring), so that it can be checked against numpy bit for bit.
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
-from observer.kernel import E_Y, MU_HAT, OMEGA_HAT, OMEGA_MEAS, V_HAT
+from observer.kernel import E_Y, MU_HAT, N_OBS, OMEGA_HAT, OMEGA_MEAS, V_HAT
 
 from . import core
 from .simulator import model_binding
@@ -26,25 +28,56 @@ OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
 OBS_LOW = np.array([0.0, -3.0, -1.0, -1.0, 0.0], dtype=np.float32)
 OBS_HIGH = np.array([2.0, 3.0, 2.0, 1.0, 1.0], dtype=np.float32)
 INFO_KEYS = (
-    "v", "omega", "slip", "mu", "mu_hat", "v_hat", "omega_hat", "omega_measured",
-    "slip_hat", "e_y", "distance", "time", "theta", "pressure", "locked",
+    "v",
+    "omega",
+    "slip",
+    "mu",
+    "mu_hat",
+    "v_hat",
+    "omega_hat",
+    "omega_measured",
+    "slip_hat",
+    "e_y",
+    "distance",
+    "time",
+    "theta",
+    "pressure",
+    "locked",
 )
 REWARD_TERMS = ("distance", "lock", "pressure_rate", "energy")
 (
-    I_V, I_OMEGA, I_SLIP, I_MU, I_MU_HAT, I_V_HAT, I_OMEGA_HAT, I_OMEGA_MEAS, I_SLIP_HAT,
-    I_E_Y, I_DISTANCE, I_TIME, I_THETA, I_PRESSURE, I_LOCKED,
+    I_V,
+    I_OMEGA,
+    I_SLIP,
+    I_MU,
+    I_MU_HAT,
+    I_V_HAT,
+    I_OMEGA_HAT,
+    I_OMEGA_MEAS,
+    I_SLIP_HAT,
+    I_E_Y,
+    I_DISTANCE,
+    I_TIME,
+    I_THETA,
+    I_PRESSURE,
+    I_LOCKED,
 ) = range(15)
 I_TERMS = len(INFO_KEYS)  # first reward term
 I_REWARD = I_TERMS + len(REWARD_TERMS)
 N_INFO = I_REWARD + 1
 
 RC_FIELDS = (
-    "p_max", "control_dt", "lock_slip", "reward_distance_weight", "reward_lock_weight",
-    "reward_pressure_rate_weight", "reward_energy_weight", "v_scale", "r",
+    "p_max",
+    "control_dt",
+    "lock_slip",
+    "reward_distance_weight",
+    "reward_lock_weight",
+    "reward_pressure_rate_weight",
+    "reward_energy_weight",
+    "v_scale",
+    "r",
 )
-RC_P_MAX, RC_CONTROL_DT, RC_LOCK_SLIP, RC_W_DISTANCE, RC_W_LOCK, RC_W_RATE, RC_W_ENERGY = (
-    range(7)
-)
+RC_P_MAX, RC_CONTROL_DT, RC_LOCK_SLIP, RC_W_DISTANCE, RC_W_LOCK, RC_W_RATE, RC_W_ENERGY = range(7)
 RC_V_SCALE, RC_R = 7, 8
 
 # Rows of the ``prev[3, N]`` scratch: the state a period starts from.
@@ -114,9 +147,9 @@ def read_reset(plant, obs, theta, rc, info, observation, i):
 
 
 @nb.njit(cache=True, _nrt=False)
-def read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation):
-    """Read-outs of every car after a period that started from ``prev``; the terms
-    (the env's docstring) and their weighted sum ``w_d*distance + w_l*lock +
+def read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation, lo, hi):
+    """Read-outs of cars ``lo`` to ``hi - 1`` after a period that started from ``prev``;
+    the terms (the env's docstring) and their weighted sum ``w_d*distance + w_l*lock +
     w_p*pressure_rate + w_e*energy``::
 
         distance      = -(x - x_prev)/d_ref,       d_ref = v0^2/(2 g)
@@ -124,7 +157,7 @@ def read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation):
         pressure_rate = -|pb - pb_prev|/p_max
         energy        = (v_prev^2 - v^2)/v0^2
     """
-    for i in range(plant.shape[0]):
+    for i in range(lo, hi):
         locked = read_state(plant, obs, theta, rc, info, observation, i)
         v = plant[i, core.V]
         v_prev = prev[P_V, i]
@@ -144,36 +177,140 @@ def read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation):
         )
 
 
-_ENTRIES: dict[type, object] = {}
+@nb.njit(cache=True, _nrt=False)
+def all_finite(actions):
+    """Whether every entry of ``actions[N, 1]`` is finite."""
+    for i in range(actions.shape[0]):
+        if not math.isfinite(actions[i, 0]):
+            return False
+    return True
 
 
-def episode_entry(model_cls):
+def chunk_bounds(n: int, chunks: int) -> np.ndarray:
+    """Boundaries ``b[0] = 0 < ... < b[T] = n`` of ``T = min(chunks, n)`` near-equal
+    contiguous groups of cars (int64): the threaded entry's units of work."""
+    t = max(min(chunks, n), 1)
+    return np.array([c * n // t for c in range(t + 1)], dtype=np.int64)
+
+
+_ENTRIES: dict[tuple, object] = {}
+
+
+def episode_entry(model_cls, threaded: bool = False):
     """The compiled control period of an episode batch for one friction model class::
 
         step(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
-             actions, rc, v0, d_ref, prev, info, observation)
+             actions, rc, v0, d_ref, prev, info, observation, bounds)
 
     maps ``actions[N, 1]`` (finite) to ``cmd = (clip(a, -1, 1) + 1)/2 * p_max``, runs the
-    core (:func:`envs.core.advance`) and :func:`read_period`. It calls the core itself,
-    not the Simulator's entry, so that an env process compiles one closure per model
-    (about 1 s from numba's disk cache), not two."""
-    if model_cls not in _ENTRIES:
+    core (:func:`envs.core.advance`) and :func:`read_period`, on each group of cars
+    ``[bounds[c], bounds[c + 1])`` (:func:`chunk_bounds`) in turn, or, when ``threaded``,
+    on numba's threads at once (``parallel=True``: one fork and join per period). ``st``
+    and ``ob`` are the core's scratch as flat arrays of ``N_SCRATCH*N`` and ``N_OBS*N``
+    floats; a group works on its own contiguous piece of them. The cars are independent
+    and each group is a batch of the same kernel, so the grouping and the threads change
+    no bit of the result.
+
+    It calls the core itself, not the Simulator's entry, so that an env process compiles
+    one closure per model (about 1 s from numba's disk cache; the threaded one about 5 s
+    more, on first use), not two."""
+    key = (model_cls, threaded)
+    if key not in _ENTRIES:
         kid, force, has_state = model_binding(model_cls)
 
         @nb.njit(_nrt=False)
-        def step(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
-                 actions, rc, v0, d_ref, prev, info, observation):
+        def period(
+            lo,
+            hi,
+            fp,
+            veh,
+            oc,
+            plant,
+            obs,
+            cmd,
+            theta,
+            noise,
+            settings,
+            st,
+            ob,
+            actions,
+            rc,
+            v0,
+            d_ref,
+            prev,
+            info,
+            observation,
+        ):
             half_p_max = 0.5 * rc[RC_P_MAX]
-            for i in range(plant.shape[0]):
+            for i in range(lo, hi):
                 cmd[i] = (_clip(actions[i, 0], -1.0, 1.0) + 1.0) * half_p_max
                 prev[P_V, i] = plant[i, core.V]
                 prev[P_X, i] = plant[i, core.X]
                 prev[P_PB, i] = plant[i, core.PB]
+            m = hi - lo
             core.advance(
-                kid, force, fp, has_state, veh, oc, plant, obs, cmd, theta, noise, settings,
-                st, ob,
+                kid,
+                force,
+                fp,
+                has_state,
+                veh,
+                oc,
+                plant[lo:hi],
+                obs[lo:hi],
+                cmd[lo:hi],
+                theta[lo:hi],
+                noise[lo:hi],
+                settings,
+                st[core.N_SCRATCH * lo : core.N_SCRATCH * hi].reshape((core.N_SCRATCH, m)),
+                ob[N_OBS * lo : N_OBS * hi].reshape((N_OBS, m)),
             )
-            read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation)
+            read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation, lo, hi)
 
-        _ENTRIES[model_cls] = step
-    return _ENTRIES[model_cls]
+        @nb.njit(_nrt=False, parallel=threaded)
+        def step(
+            fp,
+            veh,
+            oc,
+            plant,
+            obs,
+            cmd,
+            theta,
+            noise,
+            settings,
+            st,
+            ob,
+            actions,
+            rc,
+            v0,
+            d_ref,
+            prev,
+            info,
+            observation,
+            bounds,
+        ):
+            for c in nb.prange(bounds.size - 1):
+                period(
+                    bounds[c],
+                    bounds[c + 1],
+                    fp,
+                    veh,
+                    oc,
+                    plant,
+                    obs,
+                    cmd,
+                    theta,
+                    noise,
+                    settings,
+                    st,
+                    ob,
+                    actions,
+                    rc,
+                    v0,
+                    d_ref,
+                    prev,
+                    info,
+                    observation,
+                )
+
+        _ENTRIES[key] = step
+    return _ENTRIES[key]

@@ -10,7 +10,7 @@ from gymnasium.vector.utils import batch_space
 
 from .batch import BrakingBatch
 from .config import resolve_config
-from .params import check_count
+from .params import check_count, check_num_threads
 from .readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
 
 
@@ -34,6 +34,13 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
     noise from its own generator: seeded with ``S`` the vector env reproduces, car by
     car, single envs seeded ``S + i``.
 
+    ``num_threads`` (default 1): how many of numba's threads step the cars, each a
+    contiguous group of them (at most one car per thread: ``num_threads`` above
+    ``num_envs`` changes nothing). The results are the same to the bit for every value.
+    The first threaded step compiles for about 5 s more. With numba's ``omp`` threading
+    layer on GNU OpenMP, a process must not ``fork`` once it has stepped threaded (use
+    the ``spawn`` start method for ``AsyncVectorEnv`` or ``SubprocVecEnv`` then).
+
     Autoreset mode: ``AutoresetMode.NEXT_STEP`` (Gymnasium's default). The step that ends
     a sub-env's episode returns its last observation with ``terminated`` or ``truncated``
     set; its next ``step`` ignores the action, resets it and returns the first
@@ -50,7 +57,7 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
-                 render_mode: str | None = None, **config) -> None:
+                 render_mode: str | None = None, num_threads: int = 1, **config) -> None:
         if render_mode is not None:
             raise ValueError("the vector env does not render; use QuarterCarBraking-v0")
         num_envs = check_count("num_envs", num_envs)
@@ -60,7 +67,9 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self.max_episode_steps = max_episode_steps
         self._base_config = resolve_config(config)
         self.config = self._base_config
-        self._batch = BrakingBatch(self.config, self.num_envs)
+        self._batch = BrakingBatch(
+            self.config, self.num_envs, check_num_threads(num_threads)
+        )
         self.observation_names = OBSERVATION_NAMES
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
@@ -69,7 +78,6 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self._rngs = [None] * self.num_envs
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-        self._actions = np.zeros((self.num_envs, 1))
         self._all_true = np.ones(self.num_envs, dtype=bool)
         self._all_true.flags.writeable = False
         self._masks = self._term_masks = None
@@ -88,19 +96,14 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         return self._batch.observations(), self._with_masks(self._batch.infos())
 
     def step(self, actions):
-        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        if a.shape[1] != 1 or not np.all(np.isfinite(a)):
-            raise ValueError(
-                f"actions must be finite, of shape ({self.num_envs}, 1), got {actions!r}"
-            )
-        self._actions[:] = a
+        a = self._batch.load_actions(actions)
         resetting = np.flatnonzero(self._autoreset)
         batch = self._batch
         if resetting.size:  # these cars restart: freeze them through this call
             self.config = self._base_config
             batch.reconfigure(self.config)
             batch.sim.plant[resetting, 0] = batch.sim.v_stop  # the core skips them
-        terminated = batch.step(self._actions, resetting)
+        terminated = batch.step(a, resetting)
         self._elapsed += 1
         for i in resetting:
             batch.reset_car(int(i), self._rngs[i])

@@ -1,6 +1,9 @@
 """The native vector env and the SB3 adapter against single envs."""
 
+import pickle
+
 import gymnasium as gym
+import numba
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
@@ -8,11 +11,17 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 from agents import make_sb3_vec_env
-from envs import ENV_ID, MAX_EPISODE_STEPS
+from envs import ENV_ID, MAX_EPISODE_STEPS, readout
+from envs.batch import BrakingBatch
+from envs.config import resolve_config
 from envs.vector_env import QuarterCarBrakingVectorEnv
 
-SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), omega_noise=0.03,  # many episodes, noisy
-             reward_energy_weight=0.5)
+SHORT = dict(
+    v0=(4.0, 9.0),
+    theta=(1.0, 4.0),
+    omega_noise=0.03,  # many episodes, noisy
+    reward_energy_weight=0.5,
+)
 
 
 def _single_env_runs(n, seed, actions, **config):
@@ -151,3 +160,87 @@ def test_vector_info_equals_sync_vector_env_with_its_masks():
     assert "_distance" in info["reward_terms"]
     with pytest.raises(ValueError, match="read-only"):
         info["_v"][0] = False  # the shared mask cannot be changed in place
+
+
+def _vector_run(steps, seed, **kwargs):
+    """Observations, rewards, flags and the true speeds of a vector env run."""
+    venv = gym.make_vec(ENV_ID, **kwargs)
+    venv.reset(seed=seed)
+    actions = np.random.default_rng(2).uniform(-1, 1, (steps, venv.num_envs, 1))
+    rows = []
+    for a in actions.astype(np.float32):
+        obs, rew, te, tr, info = venv.step(a)
+        rows.append((obs, rew, te, tr, info["v"], info["mu_hat"]))
+    return rows
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_threaded_vector_env_equals_one_thread_to_the_bit():
+    """Threads split the cars into groups (13 cars: groups of 6 and 7); every output of
+    every step, autoresets and noise included, is the same as on one thread."""
+    kwargs = dict(num_envs=13, max_episode_steps=300, **SHORT)
+    one = _vector_run(900, 4, num_threads=1, **kwargs)
+    two = _vector_run(900, 4, num_threads=2, **kwargs)
+    assert sum(int(r[2].sum() + r[3].sum()) for r in one) >= 13  # resets were exercised
+    for a, b in zip(one, two, strict=True):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_any_grouping_of_the_cars_gives_the_same_bits():
+    """The batch with 1, 3 and 13 groups (on however many threads numba has), on a road
+    that turns icy mid-stop, against single cars run alone; and a threaded batch pickles."""
+    config = resolve_config(dict(theta=[(0.0, 1.0), (15.0, 4.0)], v0=(8.0, 20.0)))
+    n, periods = 13, 400
+    actions = np.random.default_rng(3).uniform(-1, 1, (periods, n, 1))
+    runs = []
+    for groups in (1, 3, 13):
+        batch = BrakingBatch(config, n, num_threads=groups)
+        for i in range(n):
+            batch.reset_car(i, np.random.default_rng(100 + i))
+        if groups == 3:
+            batch = pickle.loads(pickle.dumps(batch))
+        values = []
+        for a in actions:
+            batch.step(batch.load_actions(a))
+            values.append(batch.info_values.copy())
+        runs.append(np.array(values))
+    assert np.all(runs[0][-1, readout.I_V] < runs[0][0, readout.I_V])
+    for other in runs[1:]:
+        np.testing.assert_array_equal(runs[0], other)
+    alone = BrakingBatch(config, 1)
+    alone.reset_car(0, np.random.default_rng(100 + 7))
+    for k, a in enumerate(actions):
+        alone.step(alone.load_actions(a[7]))
+        np.testing.assert_array_equal(alone.info_values[:, 0], runs[0][k, :, 7])
+
+
+def test_num_threads_and_action_shape_errors():
+    for bad in (0, 1.5, True, numba.config.NUMBA_NUM_THREADS + 1):
+        with pytest.raises(ValueError, match="num_threads must be an integer from 1 to"):
+            gym.make_vec(ENV_ID, num_envs=4, num_threads=bad)
+        with pytest.raises(ValueError, match="num_threads must be an integer from 1 to"):
+            make_sb3_vec_env(4, num_threads=bad)
+    venv = gym.make_vec(ENV_ID, num_envs=4)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions must have shape \(4, 1\), got \(4, 2\)"):
+        venv.step(np.zeros((4, 2)))
+    with pytest.raises(ValueError, match=r"sub-envs \[2\] got \[inf\]"):
+        venv.step(np.array([[0.0], [0.0], [np.inf], [0.0]]))
+    with pytest.raises(ValueError, match="num_threads"):
+        gym.make_vec(ENV_ID, num_envs=4, vectorization_mode="sync", num_threads=2)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_threaded_sb3_adapter_equals_one_thread():
+    envs_ = [make_sb3_vec_env(5, seed=9, num_threads=t, **SHORT) for t in (1, 2)]
+    for env in envs_:
+        env.reset()
+    rng = np.random.default_rng(4)
+    for _ in range(600):
+        act = rng.uniform(-1, 1, (5, 1)).astype(np.float32)
+        (o1, r1, d1, i1), (o2, r2, d2, i2) = (env.step(act) for env in envs_)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        assert [i["v"] for i in i1] == [i["v"] for i in i2]
