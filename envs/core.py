@@ -332,8 +332,10 @@ _MAX_FINE = 64  # cap on the low-speed subdivision of a sub-step
 # Rows of the scratch array ``st[N_ROWS, N]`` that :func:`advance` works on: one column per
 # car (structure of arrays, so that the loops over cars vectorise).
 R_V, R_VR, R_Z, R_X, R_T, R_PB, R_CMD, R_THETA, R_STATUS = range(9)
-N_ROWS = 9
-N_SCRATCH = N_ROWS + 1  # and a row of work space for user models
+N_ROWS = 9  # then a row of work space for user models, and the low-speed pass's rows:
+# the cars below v_fine, packed (column k: the k-th of them), for :func:`_low_speed_pass`.
+L_CAR, L_V, L_VR, L_Z, L_PB, L_THETA, L_HF, L_PARTS, L_OK, L_V1, L_VR1, L_Z1 = range(10, 22)
+N_SCRATCH = 22
 # R_STATUS of a car after a sub-step's first pass.
 FROZEN, REGULAR, SPECIAL = 0.0, 1.0, 2.0
 
@@ -404,6 +406,81 @@ def _regular_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
         st[R_VR, i] = min(vr1, v1) if regular else vr
         st[R_Z, i] = z1 if regular else z
         st[R_PB, i] = pb if regular else pb_old
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
+def _low_speed_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
+    """Second pass of a sub-step for a built-in model: the cars the first pass left for
+    being below ``v_fine`` (``SPECIAL``, ``v_stop < v < v_fine``), whose sub-step is
+    ``n = min(ceil(v_fine/v), 64)`` parts of ``h/n`` (:func:`car_substep`), advanced
+    together: packed into the ``L_*`` rows, then one vectorised loop over them per part.
+
+    A car is advanced (``REGULAR``) when none of its parts has a lock-up event (the test
+    of :func:`wheel_substep`) and it ends above ``v_stop``; the others are left as they
+    were, ``SPECIAL``, for :func:`car_substep`. Distance and time as there: trapezoid of
+    the sub-step's end speeds over ``h``. A function of its own, not inlined: a second
+    inlined copy of the ROS2 step sets off numba's IR scope warnings."""
+    literally(kid)
+    m = 0
+    parts_max = 0
+    for i in range(st.shape[1]):
+        v = st[R_V, i]
+        if st[R_STATUS, i] == SPECIAL and v < v_fine:
+            parts = min(int(math.ceil(v_fine / v)), _MAX_FINE)
+            parts_max = max(parts_max, parts)
+            st[L_CAR, m] = i
+            st[L_V, m] = v
+            st[L_VR, m] = st[R_VR, i]
+            st[L_Z, m] = st[R_Z, i]
+            st[L_PB, m] = st[R_PB, i] + lag * (st[R_CMD, i] - st[R_PB, i])
+            st[L_THETA, m] = st[R_THETA, i]
+            st[L_HF, m] = h / parts
+            st[L_PARTS, m] = parts
+            st[L_OK, m] = 1.0
+            st[L_V1, m] = v
+            st[L_VR1, m] = st[R_VR, i]
+            st[L_Z1, m] = st[R_Z, i]
+            m += 1
+    for j in range(parts_max):
+        for k in range(m):
+            v = st[L_V1, k]
+            vr = st[L_VR1, k]
+            z = st[L_Z1, k]
+            hf = st[L_HF, k]
+            v1, vr1, z1, omega_r_rate = _ros2(
+                kid,
+                force,
+                fp,
+                pt,
+                work,
+                False,
+                c,
+                v,
+                vr,
+                z,
+                st[L_PB, k],
+                st[L_THETA, k],
+                hf,
+                True,
+            )
+            omega_r0 = v - vr
+            event = (omega_r0 > 0.0) & ((v1 - vr1 <= 0.0) | (omega_r0 + hf * omega_r_rate <= 0.0))
+            run = (j < st[L_PARTS, k]) & (st[L_OK, k] != 0.0)
+            st[L_OK, k] = 0.0 if run and event else st[L_OK, k]
+            st[L_V1, k] = v1 if run else v
+            st[L_VR1, k] = min(vr1, v1) if run else vr
+            st[L_Z1, k] = z1 if run else z
+    for k in range(m):
+        v1 = st[L_V1, k]
+        if st[L_OK, k] != 0.0 and v1 > v_stop:
+            i = int(st[L_CAR, k])
+            st[R_X, i] += h * 0.5 * (st[L_V, k] + v1)
+            st[R_T, i] += h
+            st[R_V, i] = v1
+            st[R_VR, i] = st[L_VR1, k]
+            st[R_Z, i] = st[L_Z1, k]
+            st[R_PB, i] = st[L_PB, k]
+            st[R_STATUS, i] = REGULAR
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -485,6 +562,7 @@ def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settin
                 st[R_STATUS, i] = SPECIAL if st[R_V, i] > v_stop else FROZEN
         else:
             _regular_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine)
+            _low_speed_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine)
         for i in range(n):
             if st[R_STATUS, i] == SPECIAL:
                 moving = car_substep(

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from envs.friction import Burckhardt, make_friction_model
+from envs.params import VehicleParams
 from envs.simulator import Simulator
 
 N_CARS = 13  # not a multiple of the vector width: the loop's scalar remainder runs too
@@ -51,3 +52,23 @@ def test_general_path_for_other_stribeck_exponents_agrees(model):
     general, _ = _run(make_friction_model(model, alpha=0.5 * (1 + 1e-12)), omega_noise=0.0)
     np.testing.assert_allclose(general[:, 3], fast[:, 3], rtol=1e-5)  # distance: a lock-up may move
     np.testing.assert_allclose(general[:, 4], fast[:, 4], rtol=1e-5)  # time
+
+
+@pytest.mark.parametrize("model", ["lugre_dynamic", "lugre_pseudo_static"])
+def test_low_speed_pass_agrees_with_the_per_car_sub_step(model):
+    """Below v_fine = 2 m/s a sub-step is ceil(2/v) parts. The vectorised low-speed pass
+    (alpha = 0.5) and the per-car sub-step (alpha a hair off, which forces it) must give
+    the same period to rounding: 1 to 4 parts, free wheels, no lock-up, no stop."""
+    v0 = np.linspace(0.6, 1.95, 9)
+
+    def run(m):
+        sim = Simulator(m, n=v0.size)
+        sim.reset(v0=v0, theta=2.0)
+        sim.step(np.full(v0.size, 500.0))
+        return sim.plant.copy()
+
+    fast = run(model)
+    general = run(make_friction_model(model, alpha=0.5 * (1 + 1e-12)))
+    slip = 1.0 - VehicleParams().r * fast[:, 1] / fast[:, 0]
+    assert np.all(fast[:, 0] > 0.5) and np.all((slip > 0.05) & (slip < 0.5))  # braked, free
+    np.testing.assert_allclose(fast[:, :5], general[:, :5], rtol=1e-9, atol=1e-12)
