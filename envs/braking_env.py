@@ -96,7 +96,9 @@ class QuarterCarBrakingEnv(gym.Env):
     | v_scale | 40.0 | [m/s] speed scale of the observation |
 
     The resolved config is ``env.unwrapped.config``. Invalid values raise ``ValueError``
-    naming the key, the value and what is allowed.
+    naming the key, the value and what is allowed. The native vector env
+    (``gymnasium.make_vec``) takes the same keys, and ``num_threads`` (default 1) to step
+    its cars on several of numba's threads (:class:`envs.vector_env.QuarterCarBrakingVectorEnv`).
 
     ## Version History
     * v0: initial version (the ``energy`` reward term, weight 0 by default, was added
