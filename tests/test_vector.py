@@ -14,6 +14,7 @@ from agents import make_sb3_vec_env
 from envs import ENV_ID, MAX_EPISODE_STEPS, readout
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
+from envs.friction import Burckhardt
 from envs.vector_env import QuarterCarBrakingVectorEnv
 
 SHORT = dict(
@@ -175,10 +176,12 @@ def _vector_run(steps, seed, **kwargs):
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
-def test_threaded_vector_env_equals_one_thread_to_the_bit():
+@pytest.mark.parametrize("model", ["lugre_pseudo_static", Burckhardt()])
+def test_threaded_vector_env_equals_one_thread_to_the_bit(model):
     """Threads split the cars into groups (13 cars: groups of 6 and 7); every output of
-    every step, autoresets and noise included, is the same as on one thread."""
-    kwargs = dict(num_envs=13, max_episode_steps=300, **SHORT)
+    every step, autoresets and noise included, is the same as on one thread, for a
+    built-in and a user model."""
+    kwargs = dict(num_envs=13, max_episode_steps=300, friction_model=model, **SHORT)
     one = _vector_run(900, 4, num_threads=1, **kwargs)
     two = _vector_run(900, 4, num_threads=2, **kwargs)
     assert sum(int(r[2].sum() + r[3].sum()) for r in one) >= 13  # resets were exercised
