@@ -21,7 +21,7 @@ from envs import MAX_EPISODE_STEPS
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
 from envs.params import check_count, check_num_threads
-from envs.readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
+from envs.readout import I_V, OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
 
 
 class BrakingVecEnv(VecEnv):
@@ -70,7 +70,8 @@ class BrakingVecEnv(VecEnv):
 
     def step_wait(self):
         batch = self._batch
-        terminated = batch.step(self._actions)
+        batch.step(self._actions)
+        terminated = batch.info_values[I_V] <= batch.sim.v_stop
         self._elapsed += 1
         truncated = np.zeros(self.num_envs, dtype=bool)
         if self.max_episode_steps is not None:

@@ -198,9 +198,9 @@ class BrakingBatch:
             )
         return self._batch_actions
 
-    def step(self, actions: np.ndarray, frozen: np.ndarray | None = None) -> np.ndarray:
-        """Apply ``actions`` (from :meth:`load_actions`) for one control period; returns
-        ``terminated`` (the car reached the stopping speed).
+    def step(self, actions: np.ndarray, frozen: np.ndarray | None = None) -> None:
+        """Apply ``actions`` (from :meth:`load_actions`) for one control period (a car has
+        terminated when ``info_values[I_V] <= sim.v_stop``).
 
         Cars listed in ``frozen`` (indices, set at rest by the caller) draw no noise."""
         sim = self.sim
@@ -215,7 +215,6 @@ class BrakingBatch:
                 if i not in skip:
                     noise[i] = rng.standard_normal(sim.n_sub)
         self._run(actions, noise)
-        return sim.stopped
 
     def step_one(self, action: float):
         """:meth:`step` for a batch of one car from a Python float (the single env's hot

@@ -2,16 +2,40 @@
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from . import readout
 from .batch import BrakingBatch
 from .config import resolve_config
 from .params import check_count, check_num_threads
 from .readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
+
+_NO_CARS = np.zeros(0, dtype=np.int64)
+
+
+@nb.njit(cache=True, _nrt=False)
+def next_step_flags(info, v_stop, max_steps, elapsed, autoreset, rewards, terminated, truncated):
+    """The NEXT_STEP autoreset's bookkeeping after a step, in place; returns how many cars
+    restart at the next step. A car that restarted in this step (``autoreset[i]`` on
+    entry) gets reward 0, both flags False and ``elapsed`` 0; the others count the step,
+    terminate at ``v <= v_stop`` and truncate at ``elapsed >= max_steps`` (if > 0)."""
+    n_next = 0
+    for i in range(elapsed.size):
+        restarted = autoreset[i]
+        elapsed[i] = 0 if restarted else elapsed[i] + 1
+        te = not restarted and info[readout.I_V, i] <= v_stop
+        tr = not restarted and max_steps > 0 and elapsed[i] >= max_steps
+        rewards[i] = 0.0 if restarted else info[readout.I_REWARD, i]
+        terminated[i] = te
+        truncated[i] = tr
+        autoreset[i] = te or tr
+        n_next += te or tr
+    return n_next
 
 
 def sub_env_seeds(seed, n: int) -> list:
@@ -56,8 +80,14 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
-                 render_mode: str | None = None, num_threads: int = 1, **config) -> None:
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        num_threads: int = 1,
+        **config,
+    ) -> None:
         if render_mode is not None:
             raise ValueError("the vector env does not render; use QuarterCarBraking-v0")
         num_envs = check_count("num_envs", num_envs)
@@ -67,9 +97,7 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self.max_episode_steps = max_episode_steps
         self._base_config = resolve_config(config)
         self.config = self._base_config
-        self._batch = BrakingBatch(
-            self.config, self.num_envs, check_num_threads(num_threads)
-        )
+        self._batch = BrakingBatch(self.config, self.num_envs, check_num_threads(num_threads))
         self.observation_names = OBSERVATION_NAMES
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
@@ -78,6 +106,7 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self._rngs = [None] * self.num_envs
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._n_resetting = 0
         self._all_true = np.ones(self.num_envs, dtype=bool)
         self._all_true.flags.writeable = False
         self._masks = self._term_masks = None
@@ -93,28 +122,33 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
             self._batch.reset_car(i, self._rngs[i])
         self._elapsed[:] = 0
         self._autoreset[:] = False
+        self._n_resetting = 0
         return self._batch.observations(), self._with_masks(self._batch.infos())
 
     def step(self, actions):
         a = self._batch.load_actions(actions)
-        resetting = np.flatnonzero(self._autoreset)
         batch = self._batch
+        resetting = np.flatnonzero(self._autoreset) if self._n_resetting else _NO_CARS
         if resetting.size:  # these cars restart: freeze them through this call
             self.config = self._base_config
             batch.reconfigure(self.config)
             batch.sim.plant[resetting, 0] = batch.sim.v_stop  # the core skips them
-        terminated = batch.step(a, resetting)
-        self._elapsed += 1
+        batch.step(a, resetting)
         for i in resetting:
             batch.reset_car(int(i), self._rngs[i])
-            self._elapsed[i] = 0
-        rewards = batch.reward.copy()
-        rewards[resetting] = 0.0
-        terminated[resetting] = False
-        truncated = np.zeros(self.num_envs, dtype=bool)
-        if self.max_episode_steps is not None:
-            truncated = self._elapsed >= self.max_episode_steps
-        self._autoreset = terminated | truncated
+        rewards = np.empty(self.num_envs)
+        terminated = np.empty(self.num_envs, dtype=bool)
+        truncated = np.empty(self.num_envs, dtype=bool)
+        self._n_resetting = next_step_flags(
+            batch.info_values,
+            batch.sim.v_stop,
+            self.max_episode_steps or 0,
+            self._elapsed,
+            self._autoreset,
+            rewards,
+            terminated,
+            truncated,
+        )
         return batch.observations(), rewards, terminated, truncated, self._with_masks(batch.infos())
 
     @property
