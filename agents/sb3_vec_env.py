@@ -79,11 +79,16 @@ class BrakingVecEnv(VecEnv):
         dones = terminated | truncated
         obs = batch.observations()
         rewards = batch.reward.astype(np.float32)
-        infos = [self._info(i) for i in range(self.num_envs)]
-        for i in np.flatnonzero(dones):
+        if self.full_info:
+            infos = [batch.info(i) for i in range(self.num_envs)]
+            for info in infos:
+                info["TimeLimit.truncated"] = False
+        else:
+            infos = [{"TimeLimit.truncated": False} for _ in range(self.num_envs)]
+        done_idx = np.flatnonzero(dones)
+        for i in done_idx:
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             infos[i]["terminal_observation"] = obs[i].copy()
-        done_idx = np.flatnonzero(dones)
         if done_idx.size:
             if self.config is not self._base_config:
                 self.config = self._base_config
@@ -93,8 +98,6 @@ class BrakingVecEnv(VecEnv):
                 self._elapsed[i] = 0
                 self.reset_infos[i] = self._info(int(i))
             obs[done_idx] = batch.observations()[done_idx]
-        for i in np.flatnonzero(~dones):
-            infos[i]["TimeLimit.truncated"] = False
         return obs, rewards, dones, infos
 
     def _info(self, i: int) -> dict:
