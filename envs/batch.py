@@ -19,25 +19,16 @@ from .road import RoadProfile
 from .simulator import Simulator
 
 _PHYSICS_KEYS = (
-    "friction_model",
-    "observer",
-    "control_dt",
-    "physics_dt",
-    "v_stop",
-    "actuator_tau",
+    "friction_model", "observer", "control_dt", "physics_dt", "v_stop", "actuator_tau",
     "omega_noise",
 )
 
 
 def _simulator(config: dict, n: int) -> Simulator:
     return Simulator(
-        config["friction_model"],
-        n,
-        observer=config["observer"],
-        control_dt=config["control_dt"],
-        physics_dt=config["physics_dt"],
-        v_stop=config["v_stop"],
-        actuator_tau=config["actuator_tau"],
+        config["friction_model"], n, observer=config["observer"],
+        control_dt=config["control_dt"], physics_dt=config["physics_dt"],
+        v_stop=config["v_stop"], actuator_tau=config["actuator_tau"],
         omega_noise=config["omega_noise"],
     )
 
@@ -45,26 +36,8 @@ def _simulator(config: dict, n: int) -> Simulator:
 def _info_dict(values: list) -> dict:
     """The ``info`` dict from one car's column of ``info_values`` (as Python floats)."""
     (
-        v,
-        omega,
-        slip,
-        mu,
-        mu_hat,
-        v_hat,
-        omega_hat,
-        omega_m,
-        slip_hat,
-        e_y,
-        x,
-        t,
-        theta,
-        pb,
-        locked,
-        d,
-        lock,
-        rate,
-        energy,
-        _,
+        v, omega, slip, mu, mu_hat, v_hat, omega_hat, omega_m, slip_hat, e_y, x, t,
+        theta, pb, locked, d, lock, rate, energy, _,
     ) = values
     return {
         "v": v,
@@ -97,7 +70,6 @@ class BrakingBatch:
 
     def __init__(self, config: dict, n: int, num_threads: int = 1) -> None:
         self.n = n
-        self.num_threads = num_threads
         self._bounds = readout.chunk_bounds(n, num_threads)
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.v0 = np.ones(n)
@@ -164,22 +136,14 @@ class BrakingBatch:
         v0 = float(rng.uniform(*v0)) if isinstance(v0, tuple) else v0
         sim = self.sim
         sim.reset(
-            v0=v0,
-            theta=theta0,
-            v_hat0_offset=cfg["v_hat0_offset"],
-            omega_hat0_offset=cfg["omega_hat0_offset"],
-            index=i,
+            v0=v0, theta=theta0, v_hat0_offset=cfg["v_hat0_offset"],
+            omega_hat0_offset=cfg["omega_hat0_offset"], index=i,
         )
         self.v0[i] = v0
         self.d_ref[i] = v0 * v0 / (2.0 * sim.vehicle.g)
         readout.read_reset(
-            sim.plant,
-            sim.obs,
-            sim.theta,
-            self._rc,
-            self.info_values,
-            self.observation_values,
-            i,
+            sim.plant, sim.obs, sim.theta, self._rc, self.info_values,
+            self.observation_values, i,
         )
 
     def load_actions(self, actions) -> np.ndarray:
@@ -227,35 +191,16 @@ class BrakingBatch:
         self._run(self._actions, noise)
         values = self.info_values[:, 0].tolist()  # one read of the car's column
         terminated = values[readout.I_V] <= sim.v_stop
-        return (
-            self.observation_values[0].copy(),
-            values[readout.I_REWARD],
-            terminated,
-            (_info_dict(values)),
+        return self.observation_values[0].copy(), values[readout.I_REWARD], terminated, (
+            _info_dict(values)
         )
 
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
         sim = self.sim
         self._step(
-            sim._fp,
-            sim._veh,
-            sim._oc,
-            sim.plant,
-            sim.obs,
-            self._cmd,
-            sim.theta,
-            noise,
-            sim._settings,
-            self._st,
-            self._ob,
-            actions,
-            self._rc,
-            self.v0,
-            self.d_ref,
-            self._prev,
-            self.info_values,
-            self.observation_values,
-            self._bounds,
+            sim._fp, sim._veh, sim._oc, sim.plant, sim.obs, self._cmd, sim.theta, noise,
+            sim._settings, self._st, self._ob, actions, self._rc, self.v0, self.d_ref,
+            self._prev, self.info_values, self.observation_values, self._bounds,
         )
 
     # -- read-outs ---------------------------------------------------------------

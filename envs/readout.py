@@ -28,56 +28,25 @@ OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
 OBS_LOW = np.array([0.0, -3.0, -1.0, -1.0, 0.0], dtype=np.float32)
 OBS_HIGH = np.array([2.0, 3.0, 2.0, 1.0, 1.0], dtype=np.float32)
 INFO_KEYS = (
-    "v",
-    "omega",
-    "slip",
-    "mu",
-    "mu_hat",
-    "v_hat",
-    "omega_hat",
-    "omega_measured",
-    "slip_hat",
-    "e_y",
-    "distance",
-    "time",
-    "theta",
-    "pressure",
-    "locked",
+    "v", "omega", "slip", "mu", "mu_hat", "v_hat", "omega_hat", "omega_measured",
+    "slip_hat", "e_y", "distance", "time", "theta", "pressure", "locked",
 )
 REWARD_TERMS = ("distance", "lock", "pressure_rate", "energy")
 (
-    I_V,
-    I_OMEGA,
-    I_SLIP,
-    I_MU,
-    I_MU_HAT,
-    I_V_HAT,
-    I_OMEGA_HAT,
-    I_OMEGA_MEAS,
-    I_SLIP_HAT,
-    I_E_Y,
-    I_DISTANCE,
-    I_TIME,
-    I_THETA,
-    I_PRESSURE,
-    I_LOCKED,
+    I_V, I_OMEGA, I_SLIP, I_MU, I_MU_HAT, I_V_HAT, I_OMEGA_HAT, I_OMEGA_MEAS, I_SLIP_HAT,
+    I_E_Y, I_DISTANCE, I_TIME, I_THETA, I_PRESSURE, I_LOCKED,
 ) = range(15)
 I_TERMS = len(INFO_KEYS)  # first reward term
 I_REWARD = I_TERMS + len(REWARD_TERMS)
 N_INFO = I_REWARD + 1
 
 RC_FIELDS = (
-    "p_max",
-    "control_dt",
-    "lock_slip",
-    "reward_distance_weight",
-    "reward_lock_weight",
-    "reward_pressure_rate_weight",
-    "reward_energy_weight",
-    "v_scale",
-    "r",
+    "p_max", "control_dt", "lock_slip", "reward_distance_weight", "reward_lock_weight",
+    "reward_pressure_rate_weight", "reward_energy_weight", "v_scale", "r",
 )
-RC_P_MAX, RC_CONTROL_DT, RC_LOCK_SLIP, RC_W_DISTANCE, RC_W_LOCK, RC_W_RATE, RC_W_ENERGY = range(7)
+RC_P_MAX, RC_CONTROL_DT, RC_LOCK_SLIP, RC_W_DISTANCE, RC_W_LOCK, RC_W_RATE, RC_W_ENERGY = (
+    range(7)
+)
 RC_V_SCALE, RC_R = 7, 8
 
 # Rows of the ``prev[3, N]`` scratch: the state a period starts from.
@@ -219,28 +188,8 @@ def episode_entry(model_cls, threaded: bool = False):
         kid, force, has_state = model_binding(model_cls)
 
         @nb.njit(_nrt=False)
-        def period(
-            lo,
-            hi,
-            fp,
-            veh,
-            oc,
-            plant,
-            obs,
-            cmd,
-            theta,
-            noise,
-            settings,
-            st,
-            ob,
-            actions,
-            rc,
-            v0,
-            d_ref,
-            prev,
-            info,
-            observation,
-        ):
+        def period(lo, hi, fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
+                   actions, rc, v0, d_ref, prev, info, observation):
             half_p_max = 0.5 * rc[RC_P_MAX]
             for i in range(lo, hi):
                 cmd[i] = (_clip(actions[i, 0], -1.0, 1.0) + 1.0) * half_p_max
@@ -249,67 +198,20 @@ def episode_entry(model_cls, threaded: bool = False):
                 prev[P_PB, i] = plant[i, core.PB]
             m = hi - lo
             core.advance(
-                kid,
-                force,
-                fp,
-                has_state,
-                veh,
-                oc,
-                plant[lo:hi],
-                obs[lo:hi],
-                cmd[lo:hi],
-                theta[lo:hi],
-                noise[lo:hi],
-                settings,
+                kid, force, fp, has_state, veh, oc, plant[lo:hi], obs[lo:hi], cmd[lo:hi],
+                theta[lo:hi], noise[lo:hi], settings,
                 st[core.N_SCRATCH * lo : core.N_SCRATCH * hi].reshape((core.N_SCRATCH, m)),
                 ob[N_OBS * lo : N_OBS * hi].reshape((N_OBS, m)),
             )
             read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation, lo, hi)
 
         @nb.njit(_nrt=False, parallel=threaded)
-        def step(
-            fp,
-            veh,
-            oc,
-            plant,
-            obs,
-            cmd,
-            theta,
-            noise,
-            settings,
-            st,
-            ob,
-            actions,
-            rc,
-            v0,
-            d_ref,
-            prev,
-            info,
-            observation,
-            bounds,
-        ):
+        def step(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
+                 actions, rc, v0, d_ref, prev, info, observation, bounds):
             for c in nb.prange(bounds.size - 1):
                 period(
-                    bounds[c],
-                    bounds[c + 1],
-                    fp,
-                    veh,
-                    oc,
-                    plant,
-                    obs,
-                    cmd,
-                    theta,
-                    noise,
-                    settings,
-                    st,
-                    ob,
-                    actions,
-                    rc,
-                    v0,
-                    d_ref,
-                    prev,
-                    info,
-                    observation,
+                    bounds[c], bounds[c + 1], fp, veh, oc, plant, obs, cmd, theta, noise,
+                    settings, st, ob, actions, rc, v0, d_ref, prev, info, observation,
                 )
 
         _ENTRIES[key] = step

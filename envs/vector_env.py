@@ -80,14 +80,8 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        max_episode_steps: int | None = None,
-        render_mode: str | None = None,
-        num_threads: int = 1,
-        **config,
-    ) -> None:
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
+                 render_mode: str | None = None, num_threads: int = 1, **config) -> None:
         if render_mode is not None:
             raise ValueError("the vector env does not render; use QuarterCarBraking-v0")
         num_envs = check_count("num_envs", num_envs)
@@ -140,14 +134,8 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         terminated = np.empty(self.num_envs, dtype=bool)
         truncated = np.empty(self.num_envs, dtype=bool)
         self._n_resetting = next_step_flags(
-            batch.info_values,
-            batch.sim.v_stop,
-            self.max_episode_steps or 0,
-            self._elapsed,
-            self._autoreset,
-            rewards,
-            terminated,
-            truncated,
+            batch.info_values, batch.sim.v_stop, self.max_episode_steps or 0, self._elapsed,
+            self._autoreset, rewards, terminated, truncated,
         )
         return batch.observations(), rewards, terminated, truncated, self._with_masks(batch.infos())
 

@@ -17,12 +17,8 @@ from envs.config import resolve_config
 from envs.friction import Burckhardt
 from envs.vector_env import QuarterCarBrakingVectorEnv
 
-SHORT = dict(
-    v0=(4.0, 9.0),
-    theta=(1.0, 4.0),
-    omega_noise=0.03,  # many episodes, noisy
-    reward_energy_weight=0.5,
-)
+SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), omega_noise=0.03,  # many episodes, noisy
+             reward_energy_weight=0.5)
 
 
 def _single_env_runs(n, seed, actions, **config):
