@@ -384,7 +384,8 @@ def _regular_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
     A car whose step is regular (above ``v_fine``, no lock-up inside the step, still
     above ``v_stop`` at its end) is advanced; ``R_STATUS`` marks it ``REGULAR``. Cars at
     or below ``v_stop`` are ``FROZEN``. The others are left untouched and marked
-    ``SPECIAL``, for :func:`car_substep` (the same arithmetic on regular steps). The
+    ``SPECIAL``, for :func:`_low_speed_pass` (those below ``v_fine``) and then
+    :func:`car_substep` (the same arithmetic on regular steps). The
     LuGre models' Stribeck exponent must be 0.5 here (``sqrt_exponent``)."""
     for i in range(st.shape[1]):
         v = st[R_V, i]
@@ -606,7 +607,8 @@ def advance(
     period allocates nothing (one car's period costs about 2 us; an allocation ~0.1 us).
 
     Each sub-step is one pass over all cars that vectorises (built-in models: the
-    regular steps), then the cars with an event (lock-up, low speed, the stop) one by
+    regular steps), a vectorised pass over the cars below ``v_fine`` (built-in models),
+    then the cars with an event (lock-up, the stop; every step of user models) one by
     one, then the observer of every car (vectorised). Cars at or below ``v_stop`` are
     left untouched. ``plant[:, MU]`` is the friction coefficient at the period's end.
     """
