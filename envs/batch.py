@@ -80,8 +80,7 @@ class BrakingBatch:
         self.reward_terms = {
             k: self.info_values[readout.I_TERMS + j] for j, k in enumerate(REWARD_TERMS)
         }
-        self._actions = np.zeros((n, 1))  # step_one's
-        self._batch_actions = np.zeros((n, 1))  # load_actions'
+        self._actions = np.zeros((n, 1))  # filled by load_actions and step_one
         self._cmd = np.zeros(n)
         self._prev = np.zeros((3, n))
         self._st = np.zeros(core.N_SCRATCH * n)  # the core's scratch, flat (see episode_entry)
@@ -153,14 +152,14 @@ class BrakingBatch:
         a = np.asarray(actions)
         if a.size != self.n or (a.ndim == 2 and a.shape[1] != 1) or a.ndim > 2:
             raise ValueError(f"actions must have shape ({self.n}, 1), got {a.shape}")
-        np.copyto(self._batch_actions, a.reshape(self.n, 1), casting="same_kind")
-        if not readout.all_finite(self._batch_actions):
-            bad = np.flatnonzero(~np.isfinite(self._batch_actions[:, 0]))
+        np.copyto(self._actions, a.reshape(self.n, 1), casting="same_kind")
+        if not readout.all_finite(self._actions):
+            bad = np.flatnonzero(~np.isfinite(self._actions[:, 0]))
             raise ValueError(
                 f"actions must be finite numbers; sub-envs {bad[:8].tolist()} got "
-                f"{self._batch_actions[bad[:8], 0].tolist()}" + (" ..." if bad.size > 8 else "")
+                f"{self._actions[bad[:8], 0].tolist()}" + (" ..." if bad.size > 8 else "")
             )
-        return self._batch_actions
+        return self._actions
 
     def step(self, actions: np.ndarray, frozen: np.ndarray | None = None) -> None:
         """Apply ``actions`` (from :meth:`load_actions`) for one control period (a car has
