@@ -6,21 +6,14 @@ plain float array through :meth:`VehicleParams.as_array` (order: ``VEHICLE_FIELD
 
 from __future__ import annotations
 
-import math
 from dataclasses import astuple, dataclass, fields
 
 import numba
 import numpy as np
 
+from observer.checks import check_nonnegative, check_positive
+
 VEHICLE_FIELDS = ("r", "J", "m", "sigma_v", "sigma_w", "kb", "g")
-
-
-def check_real(owner: str, name: str, value) -> None:
-    """Raise naming ``owner.name`` unless ``value`` is a finite real number."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{owner}.{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
 
 
 def check_count(name: str, value) -> int:
@@ -45,20 +38,6 @@ def check_num_threads(value) -> int:
             f"got {value!r}"
         )
     return int(value)
-
-
-def check_positive(owner: str, name: str, value) -> None:
-    """Raise naming ``owner.name`` unless ``value`` is a finite number > 0."""
-    check_real(owner, name, value)
-    if value <= 0:
-        raise ValueError(f"{owner}.{name} must be finite and > 0, got {value!r}")
-
-
-def check_nonnegative(owner: str, name: str, value) -> None:
-    """Raise naming ``owner.name`` unless ``value`` is a finite number >= 0."""
-    check_real(owner, name, value)
-    if value < 0:
-        raise ValueError(f"{owner}.{name} must be finite and >= 0, got {value!r}")
 
 
 @dataclass(frozen=True)

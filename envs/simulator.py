@@ -14,6 +14,7 @@ import math
 import numba as nb
 import numpy as np
 
+from observer.checks import check_nonnegative, check_positive
 from observer.kernel import (
     E_Y,
     MU_HAT,
@@ -30,7 +31,7 @@ from observer.params import ObserverParams
 from . import core
 from .friction.base import FrictionModel
 from .friction.registry import resolve_friction_model
-from .params import VehicleParams, check_count, check_nonnegative, check_positive
+from .params import VehicleParams, check_count
 
 DEFAULT_PHYSICS_DT = 5e-4  # [s] physics sub-step
 DEFAULT_CONTROL_DT = 5e-3  # [s] control period

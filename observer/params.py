@@ -6,7 +6,7 @@ from dataclasses import astuple, dataclass
 
 import numpy as np
 
-from envs.params import check_nonnegative, check_positive
+from .checks import check_nonnegative, check_positive
 
 OBSERVER_FIELDS = ("alpha", "K", "delta", "tau_eq", "tau_mu")
 

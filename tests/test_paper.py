@@ -1,4 +1,4 @@
-"""The paper-reproduction command (observer.paper) in its quick mode, checked against
+"""The paper-reproduction command (python -m train paper) in its quick mode, checked against
 independent references: the invariant zero sigma_v*g, the hold level from MODEL.md's
 steady-state value, and the paper's initial mismatch."""
 
@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from observer import paper
+from train import paper
 
 SIGMA_V_G = 0.005 * 9.81  # [1/s] decay rate of e_v: the invariant zero of (A, D, C)
 FN = 1701.0 * 9.81 / 4.0  # [N] normal load on one wheel
@@ -22,9 +22,9 @@ NOISY = "lugre_dynamic_theta1_noise3pct"
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
-    """Run ``python -m observer.paper --quick`` once into a temporary folder."""
+    """Run ``python -m train paper --quick`` once into a temporary folder."""
     out = tmp_path_factory.mktemp("paper")
-    returned = paper.main(["--out", str(out), "--quick"])
+    returned = paper.reproduce(out, quick=True)
     with open(out / "convergence.csv", newline="") as f:
         rows = {r["scenario"]: r for r in csv.DictReader(f)}
     return out, rows, returned

@@ -1,4 +1,4 @@
-"""``python -m train {evaluate,train} ...``: the project's experiment commands."""
+"""``python -m train {demo,evaluate,train,paper} ...``: the project's experiment commands."""
 
 from __future__ import annotations
 
@@ -24,10 +24,12 @@ def main(argv=None) -> int:
     tr.add_argument("--config", type=Path, help="hyperparameter YAML (default: shipped)")
     tr.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE")
     tr.add_argument("--models", nargs="+", help="friction models to train on (default: all)")
-    tr.add_argument("--seed", type=int, required=True)
+    tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--timesteps", type=int, required=True)
     tr.add_argument("--out", type=Path, required=True)
     tr.add_argument("--resume", type=Path, help="checkpoint .zip to continue from")
+    tr.add_argument("--overwrite", action="store_true",
+                    help="replace the run files of an earlier run in a non-empty --out")
     tr.add_argument("--checkpoint-freq", type=int, default=100_000)
     tr.add_argument("--eval-freq", type=int, default=100_000)
     tr.add_argument("--torch-threads", type=int, default=1,
@@ -40,6 +42,10 @@ def main(argv=None) -> int:
     de.add_argument("--suite", default="standard", choices=sorted(SUITES))
     de.add_argument("--seed", type=int, default=0)
     de.add_argument("--out", type=Path, default=Path("runs/demo"))
+    pa = sub.add_parser("paper", help="reproduce the seed paper's observer simulations")
+    pa.add_argument("--out", type=Path, required=True, help="output folder")
+    pa.add_argument("--quick", action="store_true", help="one model, theta = 1, 1 s")
+    pa.add_argument("--seed", type=int, default=0, help="seed of the noisy run")
     args = parser.parse_args(argv)
     try:
         if args.command == "demo":
@@ -47,6 +53,10 @@ def main(argv=None) -> int:
 
             demo(args.out, timesteps=args.timesteps, pretrained=args.pretrained,
                  suite=args.suite, seed=args.seed)
+        elif args.command == "paper":
+            from .paper import reproduce
+
+            reproduce(args.out, quick=args.quick, seed=args.seed)
         elif args.command == "evaluate":
             from .evaluate import evaluate
 
@@ -61,7 +71,7 @@ def main(argv=None) -> int:
                          env_kwargs=parse_env_kwargs(args.env_kwargs),
                          models=args.models or BUILTIN_MODELS, resume=args.resume,
                          checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq,
-                         torch_threads=args.torch_threads)
+                         torch_threads=args.torch_threads, overwrite=args.overwrite)
             print(f"saved {path}")
     except (ValueError, TypeError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -34,7 +34,8 @@ def demo(out: Path, timesteps: int = DEMO_TIMESTEPS, pretrained: bool = False,
         start = time.perf_counter()
         print(f"training PPO for {timesteps:,} steps into {out / 'train'}")
         final = train("ppo", seed=seed, timesteps=timesteps, out=out / "train",
-                      eval_freq=max(timesteps // 4, 1), checkpoint_freq=max(timesteps // 4, 1))
+                      eval_freq=max(timesteps // 4, 1), checkpoint_freq=max(timesteps // 4, 1),
+                      overwrite=True)
         print(f"trained in {time.perf_counter() - start:.0f} s")
         policies.append(str(final))
     policies += [PRETRAINED_PREFIX + name for name in pretrained_names()]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import sys
 import time
 from importlib.metadata import version
@@ -127,13 +128,39 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     return RateInterface(max_step, scale, history)
 
 
+RUN_FILES = ("run.json", "timing.json", "warm_start.json", "final_model.zip")
+RUN_FOLDERS = ("checkpoints", "best", "eval", "tb")
+
+
+def prepare_out(out: Path, resume: Path | None, overwrite: bool) -> None:
+    """Refuse a non-empty ``out`` unless the run resumes (``resume``) or ``overwrite``,
+    which removes an earlier run's files and folders (``RUN_FILES``, ``RUN_FOLDERS``)
+    so that nothing of it mixes with the new run; other files are left alone."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} is a file, not a folder")
+    if not out.is_dir() or not any(out.iterdir()) or resume is not None:
+        return
+    if not overwrite:
+        raise ValueError(
+            f"--out {str(out)!r} is not empty; give --overwrite to replace its run, "
+            "--resume CKPT to continue one, or another folder"
+        )
+    for name in RUN_FILES:
+        (out / name).unlink(missing_ok=True)
+    for name in RUN_FOLDERS:
+        if (out / name).is_dir():
+            shutil.rmtree(out / name)
+
+
 def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None = None,
           env_kwargs: dict | None = None, models=BUILTIN_MODELS, resume: Path | None = None,
           checkpoint_freq: int = 100_000, eval_freq: int = 100_000,
-          n_eval_episodes: int = 12, torch_threads: int = 1) -> Path:
+          n_eval_episodes: int = 12, torch_threads: int = 1, overwrite: bool = False) -> Path:
     """Train (or resume) and return the path of the final model. ``torch_threads``: 1 by
     default, which is both the fastest for these small networks on a few cores and
-    bit-reproducible for a given seed."""
+    bit-reproducible for a given seed. A non-empty ``out`` is refused unless ``resume``
+    or ``overwrite`` (:func:`prepare_out`)."""
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
@@ -164,6 +191,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     warm = params.pop("warm_start", None)
     if warm is not None and (interface is None or algo != "ppo"):
         raise ValueError("warm_start needs PPO with rate actions (max_pressure_step)")
+    prepare_out(out, resume, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     (out / "run.json").write_text(json.dumps({
         "algo": algo, "seed": seed, "timesteps": timesteps, "hyperparams": params,

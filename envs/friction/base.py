@@ -26,7 +26,7 @@ import numba as nb
 import numpy as np
 from numba import types
 
-from ..params import check_real
+from observer.checks import check_real
 
 STEADY_SIG = types.float64(types.float64, types.float64, types.float64, types.float64[::1])
 FORCE_SIG = types.float64(

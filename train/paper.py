@@ -1,6 +1,6 @@
 """Reproduce the seed paper's observer simulations (MODEL.md section 5; seed Figs 2-10).
 
-    python -m observer.paper --out DIR [--quick] [--seed 0]
+    python -m train paper --out DIR [--quick] [--seed 0]
 
 Scenarios
     Each friction model (``lugre_dynamic``, ``lugre_pseudo_static``, ``parameter_based``) on
@@ -56,11 +56,9 @@ Output in DIR
 
 from __future__ import annotations
 
-import argparse
 import csv
 import importlib.metadata
 import json
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -445,41 +443,31 @@ def save_trace(sc: Scenario, tr: dict, out: Path) -> None:
     np.savez_compressed(out / "traces" / f"{sc.name}.npz", **tr, **meta)
 
 
-def write_run_info(args: argparse.Namespace, runs: list[Scenario], out: Path) -> None:
+def write_run_info(out: Path, quick: bool, seed: int, runs: list[Scenario]) -> None:
     """``run.json``: what reproduces the run (arguments, scenarios, seed, version)."""
+    command = f"python -m train paper --out {out} --seed {seed}" + (" --quick" if quick else "")
     info = {
-        "command": "python -m observer.paper " + " ".join(sys.argv[1:]),
-        "args": {"out": str(args.out), "quick": args.quick, "seed": args.seed},
+        "command": command,
+        "args": {"out": str(out), "quick": quick, "seed": seed},
         "package_version": importlib.metadata.version("abs-smo-gym"),
         "scenarios": [asdict(sc) | {"name": sc.name} for sc in runs],
     }
     (out / "run.json").write_text(json.dumps(info, indent=2))
 
 
-def parse_args(argv=None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
-        prog="python -m observer.paper",
-        description="Reproduce the seed paper's sliding-mode observer simulations.",
-    )
-    parser.add_argument("--out", type=Path, required=True, help="output folder")
-    parser.add_argument("--quick", action="store_true", help="one model, theta = 1, 1 s")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the noisy run")
-    return parser.parse_args(argv)
-
-
-def main(argv=None) -> list[dict]:
-    """Run every scenario, writing its figure, trace and table row as it finishes; print
-    the convergence table and return its rows."""
-    args = parse_args(argv)
-    out = args.out
+def reproduce(out: Path, quick: bool = False, seed: int = 0) -> list[dict]:
+    """Run every scenario (``quick``: one model, theta = 1, 1 s; ``seed``: the noisy
+    run's generator), writing its figure, trace and table row into ``out`` as it
+    finishes; print the convergence table and return its rows."""
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    runs = scenarios(args.quick)
-    write_run_info(args, runs, out)
+    runs = scenarios(quick)
+    write_run_info(out, quick, seed, runs)
     rows: list[dict] = []
     done: dict[str, list] = {}
     t0 = time.perf_counter()
     for sc in tqdm(runs, desc="scenarios", unit="run"):
-        tr = simulate(sc, seed=args.seed)
+        tr = simulate(sc, seed=seed)
         save_trace(sc, tr, out)
         plot_scenario(sc, tr, out / f"{sc.name}.png")
         rows.append(convergence_row(sc, tr))
@@ -490,7 +478,3 @@ def main(argv=None) -> list[dict]:
     print(markdown_table(rows))
     print(f"{len(runs)} scenarios in {time.perf_counter() - t0:.1f} s; files in {out}")
     return rows
-
-
-if __name__ == "__main__":
-    main()
