@@ -25,7 +25,12 @@ from envs.readout import I_V, OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
 
 
 class BrakingVecEnv(VecEnv):
-    """N braking cars as an SB3 ``VecEnv``; see :func:`make_sb3_vec_env`."""
+    """N braking cars as an SB3 ``VecEnv``; see :func:`make_sb3_vec_env`.
+
+    Reset options (``set_options({...})`` before ``reset()``, the same for every sub-env)
+    override the config for every car from that reset on, autoresets included, until the
+    next ``reset()`` (without options: the construction config). So all cars share one
+    config at any time and an autoreset never changes a car that is mid-episode."""
 
     def __init__(self, num_envs: int, max_episode_steps: int | None = MAX_EPISODE_STEPS,
                  full_info: bool = True, num_threads: int = 1, **config) -> None:
@@ -90,9 +95,6 @@ class BrakingVecEnv(VecEnv):
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             infos[i]["terminal_observation"] = obs[i].copy()
         if done_idx.size:
-            if self.config is not self._base_config:
-                self.config = self._base_config
-                batch.reconfigure(self.config)
             for i in done_idx:
                 batch.reset_car(int(i), self._rngs[i])
                 self._elapsed[i] = 0

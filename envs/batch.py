@@ -102,7 +102,9 @@ class BrakingBatch:
 
     # -- configuration -----------------------------------------------------------
     def reconfigure(self, config: dict) -> None:
-        """Adopt a new resolved config; rebuilds the simulator if its physics changed."""
+        """Adopt a new resolved config for every car; rebuilds the simulator if its
+        physics changed, which discards every car's state. Only for a reset of every
+        car: the front-ends call it from ``reset``, never from an autoreset."""
         self._adopt(config, rebuild=any(config[k] != self.config[k] for k in _PHYSICS_KEYS))
 
     def _adopt(self, config: dict, rebuild: bool) -> None:

@@ -73,9 +73,15 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
     ``info`` holds every key of the single env's info as an array of shape (N,) (with
     Gymnasium's ``_key`` masks, the same read-only all-true array for every key),
     ``reward_terms`` as a dict of arrays (with its own masks, as ``SyncVectorEnv``
-    gives). ``reset(options=)``
-    overrides the config for the episodes it starts (all sub-envs); autoresets use the
-    config given at construction. Rendering is not supported (use the single env).
+    gives). Rendering is not supported (use the single env).
+
+    ``reset(options={...})`` overrides the config (any key) for every sub-env, for the
+    episodes that reset starts *and for their autoresets*, until the next ``reset``
+    (a ``reset`` without options returns to the config given at construction). So every
+    car runs under one config at any time, and an autoreset never changes a car that is
+    mid-episode. Sub-env ``i`` then reproduces, bit for bit, a single env seeded
+    ``S + i`` that is given the same options at each of its resets. (Gymnasium's
+    ``SyncVectorEnv`` autoresets without the options instead.)
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -124,8 +130,6 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         batch = self._batch
         resetting = np.flatnonzero(self._autoreset) if self._n_resetting else _NO_CARS
         if resetting.size:  # these cars restart: freeze them through this call
-            self.config = self._base_config
-            batch.reconfigure(self.config)
             batch.sim.plant[resetting, 0] = batch.sim.v_stop  # the core skips them
         batch.step(a, resetting)
         for i in resetting:

@@ -21,25 +21,39 @@ SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), omega_noise=0.03,  # many episodes
              reward_energy_weight=0.5)
 
 
-def _single_env_runs(n, seed, actions, **config):
+def _single_env_runs(n, seed, actions, options=None, **config):
     """Each single env i seeded seed + i, reset by hand after its episode ends, as the
-    NEXT_STEP autoreset does: returns per-step obs, rewards, terminated, truncated."""
+    NEXT_STEP autoreset does, with ``options`` at every reset: returns per-step obs,
+    rewards, terminated, truncated and the car's speed."""
     out = []
     for i in range(n):
         env = gym.make(ENV_ID, **config)
-        obs, _ = env.reset(seed=seed + i)
+        obs, _ = env.reset(seed=seed + i, options=options)
         rows, done = [], False
         for a in actions[:, i]:
             if done:
-                obs, _ = env.reset()
-                rows.append((obs, 0.0, False, False))
+                obs, info = env.reset(options=options)
+                rows.append((obs, 0.0, False, False, info["v"]))
                 done = False
                 continue
-            obs, r, te, tr, _ = env.step(a)
-            rows.append((obs, r, te, tr))
+            obs, r, te, tr, info = env.step(a)
+            rows.append((obs, r, te, tr, info["v"]))
             done = te or tr
         out.append(rows)
     return out
+
+
+def _staggered_actions(steps, n):
+    """Actions (steps, n, 1) under which the cars stop at different times: car i brakes
+    at a pressure of its own (from gentle to locking), with a little jitter."""
+    levels = np.linspace(-0.8, 1.0, n)[None, :, None]
+    jitter = np.random.default_rng(2).uniform(-0.05, 0.05, (steps, n, 1))
+    return np.clip(levels + jitter, -1.0, 1.0).astype(np.float32)
+
+
+# Reset options that change the physics (a rebuilt simulator), the road and the reward.
+OPTIONS = {"friction_model": "parameter_based", "theta": [(0.0, 1.0), (8.0, 3.0)],
+           "v0": (6.0, 12.0), "reward_energy_weight": 1.0, "omega_noise": 0.02}
 
 
 def test_make_vec_uses_the_native_vector_env():
@@ -63,10 +77,63 @@ def test_sub_env_i_reproduces_single_env_seeded_s_plus_i():
         obs, rew, te, tr, _ = venv.step(actions[k])
         n_done += int(te.sum())
         for i in range(n):
-            s_obs, s_r, s_te, s_tr = singles[i][k]
+            s_obs, s_r, s_te, s_tr, _ = singles[i][k]
             np.testing.assert_array_equal(obs[i], s_obs)
             assert rew[i] == s_r and te[i] == s_te and tr[i] == s_tr
     assert n_done >= 4  # several autoresets were exercised
+
+
+def test_reset_options_hold_for_autoresets_and_never_move_a_car_mid_stop():
+    """Reset options (physics included) apply to every car at that reset and to its
+    autoresets; staggered autoresets leave the other cars' trajectories untouched, bit
+    for bit against single envs given the same options at every reset."""
+    n, seed, steps = 4, 3, 1200
+    actions = _staggered_actions(steps, n)
+    venv = gym.make_vec(ENV_ID, num_envs=n, theta=1.0, v0=20.0)
+    venv.reset(seed=seed, options=OPTIONS)
+    singles = _single_env_runs(n, seed, actions, options=OPTIONS, theta=1.0, v0=20.0)
+    restarts = np.zeros(n, dtype=int)
+    for k in range(steps):
+        obs, rew, te, tr, info = venv.step(actions[k])
+        restarts += te
+        for i in range(n):
+            s_obs, s_r, s_te, s_tr, s_v = singles[i][k]
+            np.testing.assert_array_equal(obs[i], s_obs)
+            assert (rew[i], te[i], tr[i], info["v"][i]) == (s_r, s_te, s_tr, s_v)
+    assert restarts.min() >= 1 and len(set(restarts.tolist())) > 1  # staggered
+    assert venv.unwrapped.simulator.model.name == "parameter_based"
+    obs, info = venv.reset(seed=seed)  # no options: back to the construction config
+    assert venv.unwrapped.simulator.model.name == "lugre_pseudo_static"
+    assert np.all(info["v"] == 20.0) and np.all(info["theta"] == 1.0)
+
+
+def test_sb3_adapter_reset_options_hold_for_autoresets():
+    """The SB3 adapter (SAME_STEP autoreset) under reset options and staggered stops
+    equals single envs given the same options at every reset, bit for bit."""
+    n, seed, steps = 4, 3, 1200
+    actions = _staggered_actions(steps, n)
+    ours = make_sb3_vec_env(n, seed=seed, theta=1.0, v0=20.0)
+    ours.set_options(OPTIONS)
+    first = ours.reset()
+    singles = [gym.make(ENV_ID, theta=1.0, v0=20.0) for _ in range(n)]
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(first[i], env.reset(seed=seed + i, options=OPTIONS)[0])
+    n_done = np.zeros(n, dtype=int)
+    for k in range(steps):
+        obs, rew, dones, infos = ours.step(actions[k])
+        for i, env in enumerate(singles):
+            s_obs, s_r, s_te, s_tr, s_info = env.step(actions[k, i])
+            assert rew[i] == np.float32(s_r) and dones[i] == (s_te or s_tr)
+            assert infos[i]["v"] == s_info["v"]
+            if dones[i]:
+                n_done[i] += 1
+                np.testing.assert_array_equal(infos[i]["terminal_observation"], s_obs)
+                s_obs, _ = env.reset(options=OPTIONS)
+            np.testing.assert_array_equal(obs[i], s_obs)
+    assert n_done.min() >= 1 and len(set(n_done.tolist())) > 1
+    assert ours.simulator.model.name == "parameter_based"
+    ours.reset()  # no options: back to the construction config
+    assert ours.simulator.model.name == "lugre_pseudo_static"
 
 
 def test_vector_truncation_and_action_errors():
