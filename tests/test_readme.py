@@ -1,0 +1,119 @@
+"""Every documented entry point, run as a user would: in a fresh interpreter each (an
+import cycle hides when the test session has already imported everything), from a
+folder outside the repository (so only the installed package is importable)."""
+
+from __future__ import annotations
+
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+PACKAGES = ("observer", "envs", "agents", "train")
+
+# Every ``python -m`` command of the README (whitespace normalised) and the short form
+# the suite runs, in this order, in one scratch folder: later commands read what earlier
+# ones wrote (runs/ppo_s0). ``None``: not run here (the suite itself).
+SHORT_FORMS = {
+    "python -m pytest -q": None,
+    "python -m envs": "python -m envs --v0 20",
+    "python -m train paper --out DIR": "python -m train paper --out paper --quick",
+    "python -m train evaluate --policy slip_tracking slip_tracking_oracle rule_based "
+    "full_pressure --suite standard --out runs/eval":
+        "python -m train evaluate --policy slip_tracking slip_tracking_oracle rule_based "
+        "full_pressure --suite quick --out runs/eval",
+    "python -m train train --algo ppo --seed 0 --timesteps 3000000 --out runs/ppo_s0":
+        "python -m train train --algo ppo --seed 0 --timesteps 2000 --out runs/ppo_s0",
+    "python -m train train --algo ppo --seed 0 --timesteps 3000000 --models lugre_dynamic "
+    "lugre_pseudo_static --out runs/ppo_heldout_pb":
+        "python -m train train --algo ppo --seed 0 --timesteps 2000 --models lugre_dynamic "
+        "lugre_pseudo_static --out runs/ppo_heldout_pb",
+    "python -m train evaluate --policy runs/ppo_s0/final_model.zip slip_tracking --suite "
+    "standard --out runs/eval_ppo":
+        "python -m train evaluate --policy runs/ppo_s0/final_model.zip slip_tracking "
+        "--suite quick --out runs/eval_ppo",
+    "python -m train evaluate --policy path.zip":
+        "python -m train evaluate --policy runs/ppo_heldout_pb/final_model.zip --suite "
+        "quick --out runs/eval_path --no-plots",
+    "python -m train.study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study":
+        "python -m train.study --runs runs/ppo_s0 runs/ppo_heldout_pb --suite quick "
+        "--out runs/study",
+    "python -m train demo --pretrained":
+        "python -m train demo --pretrained --suite quick --out runs/demo_pretrained",
+    "python -m train demo": "python -m train demo --timesteps 2000 --suite quick --out runs/demo",
+}
+
+
+def documented_commands(text: str) -> list[str]:
+    """The ``python -m`` commands of a Markdown text: the lines (and ``&&`` parts) of its
+    bash blocks and its inline code spans, whitespace normalised, first occurrence only."""
+    found = []
+    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
+        for line in block.replace("\\\n", " ").splitlines():
+            found += [part for part in line.split("&&") if part.strip().startswith("python -m")]
+    found += re.findall(r"`(python -m [^`]+)`", text)
+    return list(dict.fromkeys(" ".join(c.split()) for c in found))
+
+
+def python_blocks(text: str) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", text, re.S)
+
+
+def run_fresh(args: list[str], cwd: Path, timeout: float) -> subprocess.CompletedProcess:
+    return subprocess.run(args, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+
+def command_line(command: str) -> list[str]:
+    words = shlex.split(command)
+    assert words[:2] == ["python", "-m"], command
+    return [sys.executable] + words[1:]
+
+
+def test_every_readme_command_has_a_short_form():
+    """A command added to (or dropped from) the README must be added to (or dropped from)
+    SHORT_FORMS, so that no documented command goes unrun."""
+    assert set(documented_commands(README)) == set(SHORT_FORMS)
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_each_package_imports_alone_in_a_fresh_interpreter(package, tmp_path):
+    done = run_fresh([sys.executable, "-c", f"import {package}"], tmp_path, 120)
+    assert done.returncode == 0, done.stderr
+
+
+def test_importing_observer_imports_nothing_else_of_the_project(tmp_path):
+    """The observer is the lowest layer: it never imports the env, agents or train."""
+    code = ("import sys, observer, observer.kernel, observer.checks; "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'envs', 'agents', 'train'}))")
+    done = run_fresh([sys.executable, "-c", code], tmp_path, 120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("index", range(len(python_blocks(README))))
+def test_readme_python_block_runs_in_a_fresh_interpreter(index, tmp_path):
+    done = run_fresh([sys.executable, "-c", python_blocks(README)[index]], tmp_path, 300)
+    assert done.returncode == 0, done.stderr[-3000:]
+
+
+@pytest.mark.slow
+def test_every_readme_command_runs_in_a_fresh_interpreter(tmp_path):
+    """The short form of every documented command, in README order of dependencies (the
+    order of SHORT_FORMS), each in its own interpreter, in one scratch folder."""
+    failures = []
+    for documented, short in SHORT_FORMS.items():
+        if short is None:
+            continue
+        done = run_fresh(command_line(short), tmp_path, 600)
+        if done.returncode != 0:
+            failures.append(f"{short!r} (for {documented!r}): {done.stderr[-2000:]}")
+    assert not failures, "\n".join(failures)
+    assert (tmp_path / "runs" / "ppo_s0" / "final_model.zip").is_file()
+    assert (tmp_path / "runs" / "study" / "seeds.md").is_file()
+    assert (tmp_path / "runs" / "demo" / "evaluation" / "summary.md").is_file()
+    assert (tmp_path / "paper" / "convergence.md").is_file()
