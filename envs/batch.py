@@ -152,6 +152,11 @@ class BrakingBatch:
         float64 array (n, 1) and return it; a ``ValueError`` names what is wrong unless
         they are ``n`` finite numbers."""
         a = np.asarray(actions)
+        if a.dtype.kind not in "biuf":
+            raise ValueError(
+                f"actions must be {self.n} finite numbers in [-1, 1] (an array of shape "
+                f"({self.n}, 1) or ({self.n},)), got {a.tolist()!r:.80} of dtype {a.dtype}"
+            )
         if a.size != self.n or (a.ndim == 2 and a.shape[1] != 1) or a.ndim > 2:
             raise ValueError(f"actions must have shape ({self.n}, 1), got {a.shape}")
         np.copyto(self._actions, a.reshape(self.n, 1), casting="same_kind")

@@ -148,6 +148,8 @@ def test_vector_truncation_and_action_errors():
     assert not (te.any() or tr.any()) and np.all(rew == 0.0) and np.all(info["time"] == 0.0)
     with pytest.raises(ValueError, match="actions must be finite"):
         venv.step(np.full((2, 1), np.nan))
+    with pytest.raises(ValueError, match=r"actions must be 2 finite numbers .* dtype <U3"):
+        venv.step(np.array([["0.5"], ["abc"]]))
     with pytest.raises(ValueError, match="num_envs must be an integer >= 1"):
         QuarterCarBrakingVectorEnv(num_envs=0)
 
