@@ -1,4 +1,5 @@
-# PPO hyperparameters per environment id (rl-baselines3-zoo style); "default" otherwise.
+# PPO hyperparameters of python -m train train per environment id (laid out like
+# rl-baselines3-zoo's); "default" otherwise. rl_zoo3 reads zoo/ppo.yml instead.
 # Besides SB3's PPO arguments, an entry may hold:
 #   env_kwargs          env config overrides for every training group
 #   max_pressure_step   rate actions: the pressure moves by at most this share of p_max

@@ -1,4 +1,5 @@
-# SAC hyperparameters per environment id (rl-baselines3-zoo style); "default" otherwise.
+# SAC hyperparameters of python -m train train per environment id (laid out like
+# rl-baselines3-zoo's); "default" otherwise. rl_zoo3 reads zoo/sac.yml instead.
 QuarterCarBraking-v0:
   n_envs: 12
   policy: MlpPolicy

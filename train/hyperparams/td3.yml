@@ -1,4 +1,5 @@
-# TD3 hyperparameters per environment id (rl-baselines3-zoo style); "default" otherwise.
+# TD3 hyperparameters of python -m train train per environment id (laid out like
+# rl-baselines3-zoo's); "default" otherwise. rl_zoo3 reads zoo/td3.yml instead.
 QuarterCarBraking-v0:
   n_envs: 12
   policy: MlpPolicy
