@@ -2,11 +2,15 @@
 
 The shipped policies lie in ``agents/policies/<name>.zip`` (SB3 format), each with a
 ``<name>.json`` card: the training command that reproduces it and its measured results.
+:func:`load_sb3_model` loads a saved PPO, SAC or TD3 model, telling which it is from the
+file itself.
 """
 
 from __future__ import annotations
 
 import json
+import re
+import zipfile
 from pathlib import Path
 
 from .pressure_rate import RateInterface
@@ -20,6 +24,72 @@ def as_env_policy(model):
     trained on rate actions, else the model itself."""
     interface = getattr(model, "rate_interface", None)
     return model if interface is None else RateInterface.from_dict(interface).policy(model)
+
+
+SB3_ALGOS = ("PPO", "SAC", "TD3")
+_EXPECTED = "expected a PPO, SAC or TD3 model saved by stable-baselines3 (model.save)"
+
+
+def sb3_algorithm(path) -> str:
+    """Which of :data:`SB3_ALGOS` saved the ``.zip`` at ``path``, read from its ``data``
+    member (the hyperparameters only that algorithm has); a ``ValueError`` otherwise,
+    saying in one line what the file is and what is expected."""
+    name = str(path)
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"{name!r} is not a zip archive; {_EXPECTED}")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = set(archive.namelist())
+            missing = [m for m in ("data", "policy.pth") if m not in members]
+            if missing:
+                shown = ", ".join(sorted(members)[:5]) + (", ..." if len(members) > 5 else "")
+                raise ValueError(
+                    f"{name!r} is a zip archive without stable-baselines3's "
+                    f"{' and '.join(missing)} (it holds {shown or 'nothing'}); {_EXPECTED}"
+                )
+            raw = archive.read("data")
+    except (zipfile.BadZipFile, OSError) as err:
+        raise ValueError(f"{name!r} is a damaged zip archive ({_one_line(err)}); "
+                         f"{_EXPECTED}") from None
+    try:
+        data = json.loads(raw)
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        data = None
+    if not isinstance(data, dict):
+        raise ValueError(f"{name!r} is a zip archive whose 'data' is not stable-baselines3's "
+                         f"JSON; {_EXPECTED}")
+    if "clip_range" in data and "n_steps" in data:
+        return "PPO"
+    if "target_policy_noise" in data:
+        return "TD3"
+    if "target_entropy" in data:
+        return "SAC"
+    policy = data.get("policy_class")
+    init = str(policy.get("__init__", "")) if isinstance(policy, dict) else ""
+    match = re.search(r"<function (\w+)\.__init__", init)  # how SB3 serialises the class
+    kind = f" (policy class {match.group(1)})" if match else ""
+    raise ValueError(f"{name!r} is a stable-baselines3 model of another algorithm{kind}; "
+                     f"{_EXPECTED}")
+
+
+def load_sb3_model(path, **kwargs):
+    """The SB3 model saved at ``path``, loaded by the class of :func:`sb3_algorithm`
+    (on the CPU unless ``device`` is given); a ``ValueError`` in one line when the file
+    is not such a model or cannot be loaded."""
+    import stable_baselines3 as sb3
+
+    algo = sb3_algorithm(path)
+    kwargs.setdefault("device", "cpu")
+    try:
+        return getattr(sb3, algo).load(path, **kwargs)
+    except Exception as err:  # noqa: BLE001 - whatever torch or SB3 raise, said in one line
+        raise ValueError(f"{str(path)!r} is a {algo} model that stable-baselines3 cannot "
+                         f"load: {type(err).__name__}: {_one_line(err)}") from err
+
+
+def _one_line(err: BaseException, limit: int = 300) -> str:
+    text = " ".join(str(err).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def pretrained_names() -> list[str]:
@@ -36,11 +106,8 @@ def load_pretrained(name: str = "ppo"):
     """A shipped policy, ready for ``QuarterCarBraking-v0`` (default config): an object
     with SB3's ``predict(observation, state=None, episode_start=None,
     deterministic=True)`` returning pressure actions, for one observation or a batch."""
-    import stable_baselines3 as sb3
-
-    card = pretrained_card(name)
-    model = getattr(sb3, card["algo"].upper()).load(_path(name, ".zip"), device="cpu")
-    return as_env_policy(model)
+    pretrained_card(name)  # the shipped policy exists, with its card
+    return as_env_policy(load_sb3_model(_path(name, ".zip")))
 
 
 def _path(name: str, suffix: str) -> Path:

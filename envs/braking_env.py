@@ -14,6 +14,25 @@ from .config import resolve_config
 from .readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
 
 
+def _action_value(action) -> float:
+    """The one finite number of an action (class docstring, Action Space); a
+    ``ValueError`` naming the action and the accepted forms otherwise."""
+    try:
+        values = np.asarray(action)
+    except (ValueError, TypeError):  # ragged nested lists
+        values = None
+    if values is not None and values.shape in ((), (1,)) and values.dtype.kind in "iuf":
+        a = float(values.item())
+        if math.isfinite(a):
+            return a
+    shown = " ".join(repr(action).split())
+    shown = shown if len(shown) <= 60 else shown[:57] + "..."
+    raise ValueError(
+        "action must be one finite number: a float, a 1-element list or an array of "
+        f"shape (1,) (clipped to [-1, 1]); got {shown} ({type(action).__name__})"
+    )
+
+
 class QuarterCarBrakingEnv(gym.Env):
     """Brake a quarter-car to a stop as short as possible without locking the wheel.
 
@@ -28,7 +47,12 @@ class QuarterCarBrakingEnv(gym.Env):
 
     ## Action Space
     ``Box(-1, 1, (1,), float32)``: the commanded pressure ``(a + 1)/2 * p_max`` [psi].
-    Actions outside [-1, 1] are clipped; NaN or infinite actions raise ``ValueError``.
+    ``step`` takes the one number ``a`` as an array of shape ``(1,)`` (what
+    ``action_space.sample()`` and SB3's ``predict`` give), a 1-element list or tuple, or a
+    bare scalar (a Python or NumPy int or float, or a 0-d array). Values outside [-1, 1]
+    are clipped. Anything else raises ``ValueError`` naming the action: NaN or infinity,
+    other shapes (``(1, 1)``, two numbers), strings (numeric ones included), booleans,
+    complex numbers, ``None``.
 
     ## Observation Space
     ``Box(float32, (5,))``, entries clipped to the bounds; names in
@@ -138,13 +162,7 @@ class QuarterCarBrakingEnv(gym.Env):
         return self._batch.observation(0), info
 
     def step(self, action):
-        try:
-            a = float(action[0]) if len(action) == 1 else math.nan
-        except TypeError:
-            a = float(action) if np.ndim(action) == 0 else math.nan
-        if not math.isfinite(a):
-            raise ValueError(f"action must be one finite number in [-1, 1], got {action!r}")
-        obs, reward, terminated, info = self._batch.step_one(a)
+        obs, reward, terminated, info = self._batch.step_one(_action_value(action))
         if self._renderer is not None:
             self._renderer.record(info, self.config["control_dt"])
             if self.render_mode == "human":

@@ -35,6 +35,34 @@ def braking_run(model: str, v0: float, theta: float, pressure: float) -> dict:
     }
 
 
+# The table's columns: header, format of a value, alignment. A column is as wide as its
+# header or its widest value (model names; numbers up to NUMBER_WIDTH), and the header
+# and the rows are laid out by the same widths and alignments (:func:`table_line`).
+COLUMNS = (
+    ("model", "{}", "<"),
+    ("run", "{}", "<"),
+    ("pressure [psi]", "{:.0f}", ">"),
+    ("distance [m]", "{:.2f}", ">"),
+    ("time [s]", "{:.3f}", ">"),
+    ("peak slip", "{:.3f}", ">"),
+)
+NUMBER_WIDTH = 8
+WIDTHS = (
+    max(len(COLUMNS[0][0]), *map(len, BUILTIN_MODELS)),
+    max(len(COLUMNS[1][0]), len("firm"), len("full")),
+    *(max(len(header), NUMBER_WIDTH) for header, _, _ in COLUMNS[2:]),
+)
+
+
+def table_line(cells) -> str:
+    """One line of the table: ``cells`` (the headers, or a row's values) formatted and
+    aligned in the columns of ``COLUMNS``, two spaces apart."""
+    text = (c if isinstance(c, str) else fmt.format(c)
+            for c, (_, fmt, _) in zip(cells, COLUMNS, strict=True))
+    return "  ".join(f"{t:{align}{w}}" for t, w, (_, _, align)
+                     in zip(text, WIDTHS, COLUMNS, strict=True)).rstrip()
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description="One braking run per friction model.")
     parser.add_argument("--v0", type=float, default=40.0, help="initial speed [m/s]")
@@ -43,15 +71,11 @@ def main(argv=None) -> None:
     vehicle = VehicleParams()
     pressures = {"firm": vehicle.lock_pressure(0.6), "full": 10_000.0}
     print(f"Braking from {args.v0} m/s on theta = {args.theta} (stop at 0.5 m/s)")
-    print(
-        f"{'model':22s} {'pressure':>14s} {'distance [m]':>13s} {'time [s]':>9s} {'peak slip':>10s}"
-    )
+    print(table_line([header for header, _, _ in COLUMNS]))
     t0 = time.perf_counter()
     for model in BUILTIN_MODELS:
         for label, p in pressures.items():
             r = braking_run(model, args.v0, args.theta, p)
-            print(
-                f"{model:22s} {label:>5s} {p:8.0f} {r['distance_m']:13.2f} "
-                f"{r['time_s']:9.3f} {r['peak_slip']:10.3f}"
-            )
+            print(table_line([model, label, p, r["distance_m"], r["time_s"], r["peak_slip"]]),
+                  flush=True)
     print(f"({time.perf_counter() - t0:.1f} s, compilation included)")

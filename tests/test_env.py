@@ -72,6 +72,38 @@ def test_action_mapping_clipping_and_nan():
             env.step(np.array([bad], np.float32))
 
 
+@pytest.mark.parametrize("action", [
+    0.25, 1, np.float32(0.25), np.array(0.25), [0.25], (0.25,), np.array([0.25]),
+    np.array([0.25], np.float32),
+])
+def test_accepted_action_forms_are_one_and_the_same(action):
+    env = gym.make(ENV_ID, p_max=6000.0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(action)
+    value = float(np.asarray(action).item())
+    assert info["pressure"] == pytest.approx((min(value, 1.0) + 1.0) * 3000.0)
+
+
+@pytest.mark.parametrize("action", [
+    "a", "0.5", b"1", ["x"], np.array(["1"]), None, True, np.array([False]), 1 + 2j,
+    [0.1, 0.2], np.array([[0.1]]), [[1.0], [2.0, 3.0]], {"a": 1}, np.zeros(100),
+])
+def test_other_actions_get_the_envs_own_message_through_make(action):
+    env = gym.make(ENV_ID)  # the checker and order wrappers pass the action on unchanged
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"^action must be one finite number: a float, a "
+                       r"1-element list or an array of shape \(1,\) \(clipped to \[-1, 1\]\); "
+                       rf"got .* \({type(action).__name__}\)$"):
+        env.step(action)
+
+
+def test_a_string_action_is_named_in_the_message():
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"got 'brake' \(str\)$"):
+        env.step("brake")
+
+
 def test_info_keys_at_reset_and_step():
     env = gym.make(ENV_ID)
     _, info = env.reset(seed=0)

@@ -1,11 +1,16 @@
 """The evaluation command (issue 5): files, columns, determinism, errors."""
 
 import csv
+import json
+import subprocess
+import sys
+import zipfile
 
 import pytest
 
+from agents.pretrained import POLICIES_DIR
 from train.__main__ import main
-from train.evaluate import RESULT_COLUMNS
+from train.evaluate import RESULT_COLUMNS, load_policy
 
 
 def _rows(path):
@@ -44,3 +49,45 @@ def test_bad_policy_gives_a_clear_error_and_exit_code(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["evaluate", "--policy", "slip_tracking", "--suite", "huge", "--out",
               str(tmp_path)])
+
+
+def _zip(path, members):
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, text in members.items():
+            archive.writestr(name, text)
+    return path
+
+
+def test_a_corrupt_zip_is_one_line_saying_what_it_is(tmp_path):
+    junk = tmp_path / "junk.zip"
+    junk.write_bytes(bytes(range(256)) * 8)
+    done = subprocess.run(
+        [sys.executable, "-m", "train", "evaluate", "--policy", str(junk), "--suite", "quick",
+         "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.splitlines() == [
+        f"error: {str(junk)!r} is not a zip archive; expected a PPO, SAC or TD3 model saved "
+        "by stable-baselines3 (model.save)"]
+    assert not (tmp_path / "out").exists()  # refused before anything is written
+
+
+def test_foreign_and_broken_zips_say_what_they_are(tmp_path):
+    data = json.loads(zipfile.ZipFile(POLICIES_DIR / "ppo.zip").read("data"))
+    on_policy = {k: v for k, v in data.items() if k not in ("clip_range", "n_steps")}
+    cases = {
+        "foreign": ({"notes.txt": "hi"}, "a zip archive without stable-baselines3's data "
+                    "and policy.pth (it holds notes.txt)"),
+        "text": ({"data": "{not json", "policy.pth": ""}, "a zip archive whose 'data' is "
+                 "not stable-baselines3's JSON"),
+        "a2c": ({"data": json.dumps(on_policy), "policy.pth": ""}, "a stable-baselines3 "
+                "model of another algorithm (policy class ActorCriticPolicy)"),
+        "broken": ({"data": json.dumps(data), "policy.pth": "garbage"},
+                   "a PPO model that stable-baselines3 cannot load: "),
+    }
+    for name, (members, what) in cases.items():
+        path = _zip(tmp_path / f"{name}.zip", members)
+        with pytest.raises(ValueError) as err:
+            load_policy(str(path), None)
+        message = str(err.value)
+        assert message.startswith(f"{str(path)!r} is {what}"), message
+        assert "\n" not in message and message.count(str(path)) == 1

@@ -7,7 +7,9 @@ distance, lock-up, and the observer's accuracy inside the closed loop.
 (``.zip``). Writes ``DIR/results.csv`` (one row per episode, appended as episodes
 finish), ``DIR/summary.csv`` and ``DIR/summary.md`` (per policy and friction model), one
 trace figure per scenario (``DIR/traces/<scenario>.png``, every policy overlaid) and
-``DIR/distance_ratio.png``; prints the summary table.
+``DIR/distance_ratio.png``; prints the summary table (stdout). Its phases (compiling the
+friction models' kernels, the episodes, the figures) announce themselves on stderr, the
+episodes and the figures with progress bars (:mod:`train.progress`).
 """
 
 from __future__ import annotations
@@ -19,12 +21,12 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from tqdm import tqdm
 
 import envs
 from agents.controllers import CONTROLLERS, make_controller
-from agents.pretrained import as_env_policy, load_pretrained, pretrained_names
+from agents.pretrained import as_env_policy, load_pretrained, load_sb3_model, pretrained_names
 
+from . import progress
 from .scenarios import Scenario, get_suite, ideal_distance
 
 RESULT_COLUMNS = (
@@ -33,13 +35,13 @@ RESULT_COLUMNS = (
     "locked_fraction", "peak_slip", "mu_hat_rmse", "mu_hat_max_err", "v_hat_rmse",
     "v_hat_max_err", "pressure_activity", "terminated",
 )
-SB3_ALGOS = ("PPO", "SAC", "TD3")
 PRETRAINED_PREFIX = "pretrained:"
 
 
 def load_policy(spec: str, env):
     """A controller by name, a shipped policy (``pretrained:<name>``), or an SB3 model
-    from a ``.zip`` path (PPO, SAC or TD3)."""
+    from a ``.zip`` path (PPO, SAC or TD3: :func:`agents.pretrained.load_sb3_model`,
+    whose ``ValueError`` says what a file that is none of them is)."""
     if spec in CONTROLLERS:
         return make_controller(spec, env)
     if spec.startswith(PRETRAINED_PREFIX):
@@ -50,17 +52,7 @@ def load_policy(spec: str, env):
             f"policy {spec!r} is neither a controller ({sorted(CONTROLLERS)}), nor "
             f"'{PRETRAINED_PREFIX}<name>' ({pretrained_names()}), nor a file"
         )
-    import stable_baselines3 as sb3
-
-    errors = []
-    for algo in SB3_ALGOS:
-        try:
-            model = getattr(sb3, algo).load(path, device="cpu")
-        except Exception as err:  # noqa: BLE001 - try the next algorithm's format
-            errors.append(f"{algo}: {err}")
-            continue
-        return as_env_policy(model)
-    raise ValueError(f"cannot load {spec!r} as an SB3 model: {'; '.join(errors)}")
+    return as_env_policy(load_sb3_model(path))
 
 
 def policy_label(spec: str) -> str:
@@ -232,10 +224,12 @@ def _plot_ratios(path: Path, summary: list[dict]) -> None:
     plt.close(fig)
 
 
+@progress.timed
 def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
              plots: bool = True) -> list[dict]:
     """Run every policy on every scenario of ``suite``; write the files (module doc)."""
     scenarios = get_suite(suite)
+    learned = {p: load_policy(p, None) for p in policies if p not in CONTROLLERS}
     out.mkdir(parents=True, exist_ok=True)
     (out / "run.json").write_text(json.dumps(
         {"policies": policies, "suite": suite, "seed": seed, "argv": sys.argv}, indent=2))
@@ -245,9 +239,12 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
         writer = csv.DictWriter(fh, fieldnames=RESULT_COLUMNS)
         writer.writeheader()
         labels = dict(zip(policies, unique_labels(policies), strict=True))
-        learned = {p: load_policy(p, None) for p in policies if p not in CONTROLLERS}
+        progress.compile_models(dict.fromkeys(s.friction_model for s in scenarios))
         jobs = [(p, k, s) for p in policies for k, s in enumerate(scenarios)]
-        for policy, k, scenario in tqdm(jobs, desc=f"evaluate {suite}", unit="episode"):
+        progress.say(f"evaluating {len(policies)} polic{'y' if len(policies) == 1 else 'ies'}"
+                     f" on the {len(scenarios)} scenarios of the {suite!r} suite: "
+                     f"{len(jobs)} episodes")
+        for policy, k, scenario in progress.bar_over(jobs, f"evaluate {suite}", "episode"):
             row, trace = run_episode(policy, scenario, seed + k, labels[policy],
                                      learned.get(policy))
             writer.writerow(row)
@@ -263,10 +260,14 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
              + "\n\n" + side_by_side(summary))
     (out / "summary.md").write_text(table + "\n")
     if plots:
+        progress.say(f"plotting {len(scenarios) + 1} figures into {out}")
         (out / "traces").mkdir(exist_ok=True)
-        for scenario in scenarios:
-            _plot_scenario(out / "traces" / f"{scenario.name}.png", scenario,
-                           traces[scenario.name])
-        _plot_ratios(out / "distance_ratio.png", summary)
+        with progress.bar(len(scenarios) + 1, "figures", "figure") as bar:
+            for scenario in scenarios:
+                _plot_scenario(out / "traces" / f"{scenario.name}.png", scenario,
+                               traces[scenario.name])
+                bar.update()
+            _plot_ratios(out / "distance_ratio.png", summary)
+            bar.update()
     print(table)
     return rows

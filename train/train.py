@@ -14,6 +14,13 @@ interval), the best model of the periodic evaluation (``best/best_model.zip``) a
 ``final_model.zip``, and ``timing.json`` (wall-clock time and steps per second of this
 session's training). ``--resume`` continues a checkpoint's step count to ``--timesteps``.
 CPU by default.
+
+SB3 stops only between whole collections (PPO: ``n_steps`` periods of every car), so the
+steps that run are the steps to go rounded up to whole collections
+(:func:`steps_to_run`); the command says so when they differ, and its progress bar
+counts the steps that run. Every phase (compiling each friction model's kernel, the
+observation scale, the warm start, training) announces itself on stderr with a time
+stamp (:mod:`train.progress`).
 """
 
 from __future__ import annotations
@@ -37,6 +44,7 @@ from envs import ENV_ID
 from envs.config import resolve_config
 from envs.friction import BUILTIN_MODELS
 
+from . import progress
 from .warm_start import warm_start
 
 ALGOS = ("ppo", "sac", "td3")
@@ -102,10 +110,14 @@ def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
     controller = make_controller("slip_tracking", env.groups[0])
     obs = env.reset()
     seen = [obs]
-    for _ in range(steps):
-        obs, _, dones, _ = env.step(controller.predict(obs, episode_start=None)[0])
-        controller.predict(obs, episode_start=dones)  # clears finished cars' integrators
-        seen.append(obs)
+    progress.say(f"measuring the observation scale: {steps:,} periods of the slip-tracking "
+                 f"baseline on {env.num_envs} cars")
+    with progress.bar(steps, "observation scale", "period") as bar:
+        for _ in range(steps):
+            obs, _, dones, _ = env.step(controller.predict(obs, episode_start=None)[0])
+            controller.predict(obs, episode_start=dones)  # clears finished cars' integrators
+            seen.append(obs)
+            bar.update()
     return ObservationScale.measure(np.stack(seen))
 
 
@@ -126,6 +138,47 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
         return RateInterface.from_dict(stored)
     scale = measure_obs_scale(groups, n_envs, seed) if scale_obs else None
     return RateInterface(max_step, scale, history)
+
+
+def steps_to_run(model, steps: int) -> tuple[int | None, int]:
+    """``(run, chunk)``: the environment steps that ``model.learn(steps)`` really runs, and
+    the collection they are whole multiples of. SB3 checks its step count only between
+    collections of ``chunk`` steps: ``n_steps`` periods of every car for PPO,
+    ``train_freq`` periods of every car for SAC and TD3. A train frequency in episodes
+    collects until episodes end: ``run`` is then None (not known in advance) and
+    ``chunk`` one period of every car."""
+    from stable_baselines3.common.type_aliases import TrainFrequencyUnit
+
+    periods = getattr(model, "n_steps", None)
+    if periods is None:
+        freq = model.train_freq
+        if freq.unit != TrainFrequencyUnit.STEP:
+            return None, model.n_envs
+        periods = freq.frequency
+    chunk = periods * model.n_envs
+    return -(-steps // chunk) * chunk, chunk
+
+
+def steps_bar(total: int | None, desc: str):
+    """An SB3 callback showing a :func:`train.progress.bar` over ``total`` environment
+    steps from the start of ``learn`` (None: a count without a total): it advances with
+    the model's step count and stops at ``total``."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class StepsBar(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.first = self.model.num_timesteps
+            self.bar = progress.bar(total, desc, "step")
+
+        def _on_step(self) -> bool:
+            done = self.model.num_timesteps - self.first
+            self.bar.update((done if total is None else min(done, total)) - self.bar.n)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return StepsBar()
 
 
 RUN_FILES = ("run.json", "timing.json", "warm_start.json", "final_model.zip")
@@ -153,6 +206,7 @@ def prepare_out(out: Path, resume: Path | None, overwrite: bool) -> None:
             shutil.rmtree(out / name)
 
 
+@progress.timed
 def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None = None,
           env_kwargs: dict | None = None, models=BUILTIN_MODELS, resume: Path | None = None,
           checkpoint_freq: int = 100_000, eval_freq: int = 100_000,
@@ -160,7 +214,8 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     """Train (or resume) and return the path of the final model. ``torch_threads``: 1 by
     default, which is both the fastest for these small networks on a few cores and
     bit-reproducible for a given seed. A non-empty ``out`` is refused unless ``resume``
-    or ``overwrite`` (:func:`prepare_out`)."""
+    or ``overwrite`` (:func:`prepare_out`). Phases and progress go to stderr
+    (:mod:`train.progress`)."""
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
@@ -187,6 +242,10 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
         if not Path(resume).is_file():
             raise ValueError(f"checkpoint {str(resume)!r} does not exist")
         model = cls.load(resume, device="cpu", tensorboard_log=str(out / "tb"))
+    cars = max(n_envs // len(groups), 1) * len(groups)  # as make_env splits them
+    progress.say(f"setting up {algo.upper()} in {out}: {cars} cars over {len(groups)} "
+                 f"groups ({len(models)} friction models x {len(ROADS)} roads)")
+    progress.compile_models(models)
     interface = rate_interface(params, groups, n_envs, seed, model)
     warm = params.pop("warm_start", None)
     if warm is not None and (interface is None or algo != "ppo"):
@@ -225,8 +284,21 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     remaining = timesteps - model.num_timesteps
     start, steps_before = time.perf_counter(), model.num_timesteps
     if remaining > 0:
-        model.learn(remaining, callback=callbacks, progress_bar=True,
+        run, chunk = steps_to_run(model, remaining)
+        if run is None:
+            steps = f"{remaining:,} steps or more (a train frequency in episodes)"
+        elif run != remaining:
+            steps = (f"{run:,} steps ({remaining:,} asked, rounded up to whole collections "
+                     f"of {chunk:,}: {chunk // model.n_envs} periods of {model.n_envs} cars)")
+        else:
+            steps = f"{run:,} steps"
+        progress.say(f"training {algo.upper()} for {steps}, evaluating every "
+                     f"{max(eval_freq // env.num_envs, 1) * env.num_envs:,} steps")
+        model.learn(remaining, callback=[*callbacks, steps_bar(run, algo.upper())],
                     reset_num_timesteps=resume is None, tb_log_name=algo)
+    else:
+        progress.say(f"the checkpoint has {model.num_timesteps:,} steps already: nothing "
+                     "to train")
     final = out / "final_model.zip"
     model.save(final)
     wall = time.perf_counter() - start

@@ -23,6 +23,8 @@ import numpy as np
 from agents.controllers import make_controller
 from agents.pressure_rate import RateInterface
 
+from . import progress
+
 
 def record_expert(groups_env, interface: RateInterface, controller: str, steps: int):
     """Run ``controller`` on the raw VecEnv ``groups_env`` through ``interface``; returns
@@ -32,16 +34,20 @@ def record_expert(groups_env, interface: RateInterface, controller: str, steps: 
     seen = env.reset()
     obs_log, act_log, rew_log, done_log = [], [], [], []
     dones = np.ones(env.num_envs, dtype=bool)
-    for _ in range(steps):
-        raw = env.raw_observation
-        action, _ = expert.predict(raw, episode_start=dones)
-        level = (action[:, 0].astype(np.float64) + 1.0) * 0.5  # P_controller / p_max
-        rate = np.clip((level - raw[:, 4]) / interface.max_step, -1.0, 1.0)
-        obs_log.append(seen)
-        act_log.append(rate.astype(np.float32))
-        seen, rewards, dones, _ = env.step(rate.reshape(-1, 1))
-        rew_log.append(rewards)
-        done_log.append(dones)
+    progress.say(f"warm start: recording {controller} for {steps:,} periods on "
+                 f"{env.num_envs} cars")
+    with progress.bar(steps, "warm start, recording", "period") as bar:
+        for _ in range(steps):
+            raw = env.raw_observation
+            action, _ = expert.predict(raw, episode_start=dones)
+            level = (action[:, 0].astype(np.float64) + 1.0) * 0.5  # P_controller / p_max
+            rate = np.clip((level - raw[:, 4]) / interface.max_step, -1.0, 1.0)
+            obs_log.append(seen)
+            act_log.append(rate.astype(np.float32))
+            seen, rewards, dones, _ = env.step(rate.reshape(-1, 1))
+            rew_log.append(rewards)
+            done_log.append(dones)
+            bar.update()
     return np.stack(obs_log), np.stack(act_log), np.stack(rew_log), np.stack(done_log)
 
 
@@ -82,7 +88,9 @@ def fit_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,
     params = [p for n, p in policy.named_parameters() if n != "log_std"]
     optimizer = th.optim.Adam(params, lr=learning_rate)
     rng = np.random.default_rng(seed)
-    for _ in range(epochs):
+    progress.say(f"warm start: fitting the actor and critic to {x.shape[0]:,} samples "
+                 f"({epochs} epoch{'s' if epochs != 1 else ''})")
+    for _ in progress.bar_over(range(epochs), "warm start, fitting", "epoch"):
         order = th.as_tensor(rng.permutation(x.shape[0]))
         for start in range(0, x.shape[0], batch_size):
             idx = order[start : start + batch_size]
