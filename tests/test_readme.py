@@ -18,7 +18,8 @@ PACKAGES = ("observer", "envs", "agents", "train")
 
 # Every ``python -m`` command of the README (whitespace normalised) and the short form
 # the suite runs, in this order, in one scratch folder: later commands read what earlier
-# ones wrote (runs/ppo_s0). ``None``: not run here (the suite itself).
+# ones wrote (runs/ppo_s0, logs/). ``None``: not run here (the suite itself). Paths into
+# the repository (the zoo's hyperparameter file) are made absolute.
 SHORT_FORMS = {
     "python -m pytest -q": None,
     "python -m envs": "python -m envs --v0 20",
@@ -43,6 +44,19 @@ SHORT_FORMS = {
     "python -m train.study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study":
         "python -m train.study --runs runs/ppo_s0 runs/ppo_heldout_pb --suite quick "
         "--out runs/study",
+    "python -m rl_zoo3.train --algo ppo --env QuarterCarBraking-v0 --gym-packages envs "
+    "-conf train/hyperparams/zoo/ppo.yml -f logs":
+        "python -m rl_zoo3.train --algo ppo --env QuarterCarBraking-v0 --gym-packages envs "
+        f"-conf {ROOT / 'train/hyperparams/zoo/ppo.yml'} -f logs -n 256 --seed 0 --device cpu "
+        "--num-threads 1 --eval-freq -1 -params n_envs:2 n_steps:64",
+    "python -m train evaluate --policy logs/ppo/QuarterCarBraking-v0_1/QuarterCarBraking-v0.zip "
+    "--suite standard --out runs/eval_zoo":
+        "python -m train evaluate --policy logs/ppo/QuarterCarBraking-v0_1/QuarterCarBraking-v0.zip "
+        "--suite quick --out runs/eval_zoo --no-plots",
+    "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs -f logs "
+    "--no-render":
+        "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs -f logs "
+        "--no-render -n 300",
     "python -m train demo --pretrained":
         "python -m train demo --pretrained --suite quick --out runs/demo_pretrained",
     "python -m train demo": "python -m train demo --timesteps 2000 --suite quick --out runs/demo",
