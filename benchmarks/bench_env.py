@@ -1,4 +1,4 @@
-"""Step cost of the Gymnasium environments, measured in one run (issue 4 targets).
+"""Step cost of the Gymnasium environments, measured in one run (the README's speed targets).
 
 Prints steps per second of: ``gymnasium.make("CartPole-v1")``;
 ``gymnasium.make("QuarterCarBraking-v0")``; the native vector env at N = 256

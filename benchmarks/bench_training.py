@@ -1,5 +1,5 @@
-"""PPO training throughput on the batched adapter against SB3's ``DummyVecEnv``, in one run
-(issue 6, speed).
+"""PPO training throughput on the batched adapter against SB3's ``DummyVecEnv``, in one
+run.
 
 Both runs train the shipped PPO setup (``train/hyperparams/ppo.yml``: its cars, groups,
 rate actions, scaling and history) for the same number of steps from the same seed; the

@@ -1,4 +1,5 @@
-"""Where the native vector env's step goes, against the 30 x target of issue 4.
+"""Where the native vector env's step goes, against a budget of 30 x the
+single env's steps per second.
 
 Prints, timed alternately in one run: the single env's step (``gymnasium.make``); the
 time per vector step of N cars that 30 x the single env's steps/s allows; the vector

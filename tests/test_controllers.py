@@ -1,4 +1,4 @@
-"""Baseline controllers (issue 5): interface, physics of their stops, the truth rule."""
+"""Baseline controllers: interface, physics of their stops, the truth rule."""
 
 import gymnasium as gym
 import numpy as np

@@ -1,4 +1,4 @@
-"""The evaluation command (issue 5): files, columns, determinism, errors."""
+"""The evaluation command: files, columns, determinism, errors."""
 
 import csv
 import json

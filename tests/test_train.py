@@ -1,4 +1,4 @@
-"""Training command (issue 6, first part): a real short run, checkpoints, resume, errors."""
+"""Training command: a real short run, checkpoints, resume, errors."""
 
 import json
 
