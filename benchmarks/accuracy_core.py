@@ -1,8 +1,11 @@
 """Accuracy of the core at its default steps against the fine-step reference.
 
-Runs the 36 cases of ``tests/test_core_reference.py`` (three models, theta 1, 2.5, 4,
-four pressure profiles) and prints the stopping-distance error and the largest speed
-error at period ends against explicit Euler at 1 us (``tests/reference.py``).
+Runs the cases of ``tests/test_core_reference.py`` (three models, theta 1, 2.5, 4, four
+pressure profiles; then the dynamic model's theta jumps under a locked wheel with both
+damping forms, ``vd`` = 0.25 m/s and inf) and prints the stopping-distance error and the
+largest speed error at period ends against explicit Euler at 1 us
+(``tests/reference.py``), and for the jumps the largest rise of the speed over a control
+period in the core and in the reference.
 
     python benchmarks/accuracy_core.py
 """
@@ -17,8 +20,17 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from reference import MODEL_IDS, ref_run  # noqa: E402
-from test_core_reference import N_PERIODS, V0, _core_run, _profiles  # noqa: E402
+from test_core_reference import (  # noqa: E402
+    JUMP_PRESSURE,
+    JUMP_V0,
+    N_PERIODS,
+    V0,
+    _core_run,
+    _jump_profiles,
+    _profiles,
+)
 
+from envs.friction import make_friction_model  # noqa: E402
 from envs.simulator import DEFAULT_CONTROL_DT  # noqa: E402
 
 
@@ -38,6 +50,22 @@ def main() -> None:
                 print(f"{model:20s} {theta:5.1f} {name:18s} {x_ref:10.3f} {d_err:+10.4f} "
                       f"{v_err:15.4f}")
     print(f"worst: distance {worst_d:.4f} %, speed {worst_v:.4f} m/s")
+    print(f"\ndynamic LuGre, theta jumps under a locked wheel from {JUMP_V0:g} m/s")
+    print(f"{'vd [m/s]':>8s} {'profile':18s} {'d err [%]':>10s} {'max |dv| [m/s]':>15s} "
+          f"{'rise core':>10s} {'rise ref':>10s}")
+    pressure = np.full(N_PERIODS, JUMP_PRESSURE)
+    for vd in (0.25, np.inf):
+        for name, theta in _jump_profiles().items():
+            ref, x_ref, _ = ref_run(MODEL_IDS["lugre_dynamic"], theta, pressure,
+                                    DEFAULT_CONTROL_DT, JUMP_V0, 0.5, 1e-6, 0.0, vd)
+            model = make_friction_model("lugre_dynamic", vd=vd)
+            speeds, x, _ = _core_run(model, theta, pressure, JUMP_V0)
+            k = len(speeds)
+            v_err = float(np.max(np.abs(speeds - ref[:k, 0])))
+            rise = float(np.max(np.diff(speeds)))
+            rise_ref = float(np.max(np.diff(ref[:k, 0])))
+            print(f"{vd:8g} {name:18s} {(x - x_ref) / x_ref * 100:+10.4f} {v_err:15.4f} "
+                  f"{rise:+10.4f} {rise_ref:+10.4f}")
 
 
 if __name__ == "__main__":

@@ -13,6 +13,13 @@ with ``vr = v - r*omega``:
   models by finite differences. Working in ``vr`` rather than ``omega`` puts the stiff
   slip mode on one coordinate, so the ``v`` column can be left out (a W-method: ROS2
   stays second order with any Jacobian approximation).
+* Unstable modes: ROS2's stability function ``R(x) = (1 - (2*gamma - 1)*x)/(1 -
+  gamma*x)^2`` follows ``exp(x)`` for a growing mode only while ``x = h*lambda`` stays
+  well below its pole at ``1/gamma = 0.59`` (at ``x = 0.5`` it returns -9.7 for
+  ``exp(0.5) = 1.65``). Growth that fast is real but short-lived: a wheel pushed towards
+  lock-up by a friction that falls with slip (after a jump of theta under the dynamic
+  model's bristle damping, rates up to ~1e3 1/s). A step whose Jacobian has an
+  eigenvalue with ``h*Re(lambda) > 0.25`` is split into up to 256 parts.
 * Lock clamp: the brake is a friction torque. At ``omega <= 0`` the wheel stays locked
   (``domega/dt = 0``) while ``kb*Pb >= r*mu*Fn - sigma_w*omega``; otherwise it spins up.
   After each sub-step ``omega`` is clamped at 0 (``vr <= v``).
@@ -226,25 +233,50 @@ def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, wa
 def _solve_w(w, bv, br, bz, static):
     """Solve ``W k = b`` for ``W = I - gamma*h*Jhat`` given as
     ``w = (a11, a12, a21, a22, c1, c2, 1/det)`` (the (vr, z) block and the v row).
-    ``static`` (a compile-time constant): no z, so ``kz = 0`` and ``kr = br/det``."""
+    ``static`` (a compile-time constant): no z, so ``kz = 0`` and ``kr = br/det``.
+
+    A held wheel's v row equals its vr row (``c1 = a11``, ``c2 = a12``), so that ``kv =
+    kr + (bv - br)`` exactly; taken so, ``vr = v`` stays bit for bit (``omega = 0``,
+    not a rounding residue above it)."""
     a11, a12, a21, a22, c1, c2, inv_det = w
+    held = (c1 == a11) & (c2 == a12)
     if static:
         k_r = br * inv_det
-        return bv + c1 * k_r, k_r, 0.0
+        return (k_r + (bv - br)) if held else (bv + c1 * k_r), k_r, 0.0
     kr = ((1.0 - a22) * br + a12 * bz) * inv_det
     kz = ((1.0 - a11) * bz + a21 * br) * inv_det
-    return bv + c1 * kr + c2 * kz, kr, kz
+    return (kr + (bv - br)) if held else (bv + c1 * kr + c2 * kz), kr, kz
+
+
+_GROWTH_MAX = 0.25  # largest h*Re(lambda) of the (vr, z) Jacobian a ROS2 step may take
+_MAX_SPLIT = 256  # cap on the parts of a step split for a fast-growing mode
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _grows_too_fast(h, jr_vr, jr_z, jz_vr, jz_z):
+    """Whether the (vr, z) Jacobian has an eigenvalue with ``h*Re(lambda) > _GROWTH_MAX``,
+    without a square root: with ``m = _GROWTH_MAX/h`` and the characteristic polynomial
+    ``p(x) = x^2 - T*x + D``, some eigenvalue lies beyond ``m`` exactly when ``p(m) < 0``
+    (a real root on either side of ``m``) or ``T/2 > m`` (both roots, or the real part
+    of a complex pair, beyond it). In ``k = 1/m``: ``p(m)/m^2 = 1 - k*T + k^2*D < 0`` or
+    ``k*T > 2``."""
+    k = h * (1.0 / _GROWTH_MAX)
+    trace = jr_vr + jz_z
+    det = jr_vr * jz_z - jr_z * jz_vr
+    return (1.0 - k * trace + k * k * det < 0.0) | (k * trace > 2.0)
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, sqrt_exponent):
     """One ROS2 sub-step of ``h`` [s] from ``(v, vr, z)``, without the lock clamp.
 
-    Returns ``(v, vr, z, omega_r_rate)``: the new state and ``d(r*omega)/dt`` [m/s^2] at
-    the start (for the lock-event predictor)."""
+    Returns ``(v, vr, z, omega_r_rate, too_fast)``: the new state, ``d(r*omega)/dt``
+    [m/s^2] at the start (for the lock-event predictor) and whether the Jacobian there
+    has a mode growing too fast for ``h`` (:func:`_grows_too_fast`)."""
     fv, fr, fz, _, jv_vr, jr_vr, jz_vr, jv_z, jr_z, jz_z = _plant_terms(
         kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, True, sqrt_exponent
     )
+    too_fast = _grows_too_fast(h, jr_vr, jr_z, jz_vr, jz_z)
     gh = _GAMMA * h
     # No z for the static built-in models (a compile-time constant): W is then its vr
     # entry and the v row, and the solve does not wait for the z terms, which are 0.
@@ -275,6 +307,7 @@ def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, sqrt_e
         vr + h * (1.5 * k1r + 0.5 * k2r),
         z + h * (1.5 * k1z + 0.5 * k2z),
         fv - fr,
+        too_fast,
     )
 
 
@@ -297,7 +330,7 @@ def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h
     stage falls past the kink ends just short of 0 with half the deceleration, which the
     observer would read as a jump in friction."""
     literally(kid)
-    v1, vr1, z1, omega_r_rate = plant_substep(
+    v1, vr1, z1, omega_r_rate, _ = plant_substep(
         kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h
     )
     omega_r0 = v - vr  # r*omega at the start
@@ -316,13 +349,28 @@ def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h
         frac = omega_r0 / (omega_r0 - predicted)
     else:
         frac = omega_r0 / (omega_r0 - omega_r1)
-    va, _, za, _ = plant_substep(
+    va, _, za, _, _ = plant_substep(
         kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, frac * h
     )
-    v1, vr1, z1, _ = plant_substep(
+    v1, vr1, z1, _, _ = plant_substep(
         kid, force, fp, pt, work, has_state, c, va, va, za, pb, theta, (1.0 - frac) * h
     )
     return v1, min(vr1, v1), z1
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
+def _split_count(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h):
+    """The number of equal parts (a power of 2, at most ``_MAX_SPLIT``) that a step of
+    ``h`` [s] from ``(v, vr, z)`` needs for no mode of the Jacobian there to grow too
+    fast for ROS2 (:func:`_grows_too_fast`); 1 for nearly every step."""
+    literally(kid)
+    _, _, _, _, _, jr_vr, jz_vr, _, jr_z, jz_z = _plant_terms(
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, True, False
+    )
+    m = 1
+    while m < _MAX_SPLIT and _grows_too_fast(h / m, jr_vr, jr_z, jz_vr, jz_z):
+        m *= 2
+    return m
 
 
 # Entries of the settings vector of :func:`advance`.
@@ -345,7 +393,8 @@ def car_substep(kid, force, fp, pt, work, has_state, c, st, i, lag, h, v_stop, v
     """The general sub-step of car ``i`` (any model, any state), in place in ``st``.
 
     Below ``v_fine`` the sub-step is split into ``ceil(v_fine/v)`` equal parts: the slip
-    time constant falls in proportion to ``v``. Every part locates lock-ups
+    time constant falls in proportion to ``v``. A part whose Jacobian has a mode growing
+    too fast for it is split again (:func:`_split_count`). Every part locates lock-ups
     (:func:`wheel_substep`). When ``v`` crosses ``v_stop`` the state is interpolated to
     the crossing. Returns whether the car is still moving."""
     literally(kid)
@@ -356,10 +405,13 @@ def car_substep(kid, force, fp, pt, work, has_state, c, st, i, lag, h, v_stop, v
     n_fine = 1 if v >= v_fine else min(int(math.ceil(v_fine / v)), _MAX_FINE)
     hf = h / n_fine
     v1, vr1, z1 = v, vr, z
+    theta = st[R_THETA, i]
     for _ in range(n_fine):
-        v1, vr1, z1 = wheel_substep(
-            kid, force, fp, pt, work, has_state, c, v1, vr1, z1, pb, st[R_THETA, i], hf
-        )
+        m = _split_count(kid, force, fp, pt, work, has_state, c, v1, vr1, z1, pb, theta, hf)
+        for _ in range(m):
+            v1, vr1, z1 = wheel_substep(
+                kid, force, fp, pt, work, has_state, c, v1, vr1, z1, pb, theta, hf / m
+            )
     frac = 1.0
     moving = v1 > v_stop
     if not moving:  # stop at the crossing, interpolated within the sub-step
@@ -381,25 +433,25 @@ def _regular_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
     """First pass of a sub-step for a built-in model, over all cars, written without
     branches so that it vectorises: one plain ROS2 step per car.
 
-    A car whose step is regular (above ``v_fine``, no lock-up inside the step, still
-    above ``v_stop`` at its end) is advanced; ``R_STATUS`` marks it ``REGULAR``. Cars at
-    or below ``v_stop`` are ``FROZEN``. The others are left untouched and marked
-    ``SPECIAL``, for :func:`_low_speed_pass` (those below ``v_fine``) and then
-    :func:`car_substep` (the same arithmetic on regular steps). The
-    LuGre models' Stribeck exponent must be 0.5 here (``sqrt_exponent``)."""
+    A car whose step is regular (above ``v_fine``, no lock-up inside the step, no mode
+    growing too fast for it, still above ``v_stop`` at its end) is advanced;
+    ``R_STATUS`` marks it ``REGULAR``. Cars at or below ``v_stop`` are ``FROZEN``. The
+    others are left untouched and marked ``SPECIAL``, for :func:`_low_speed_pass` (those
+    below ``v_fine``) and then :func:`car_substep` (the same arithmetic on regular
+    steps). The LuGre models' Stribeck exponent must be 0.5 here (``sqrt_exponent``)."""
     for i in range(st.shape[1]):
         v = st[R_V, i]
         vr = st[R_VR, i]
         z = st[R_Z, i]
         pb_old = st[R_PB, i]
         pb = pb_old + lag * (st[R_CMD, i] - pb_old)
-        v1, vr1, z1, omega_r_rate = _ros2(
+        v1, vr1, z1, omega_r_rate, too_fast = _ros2(
             kid, force, fp, pt, work, False, c, v, vr, z, pb, st[R_THETA, i], h, True
         )
         omega_r0 = v - vr
         lock_event = (omega_r0 > 0.0) & ((v1 - vr1 <= 0.0) | (omega_r0 + h * omega_r_rate <= 0.0))
         active = v > v_stop
-        regular = active & (v >= v_fine) & (v1 > v_stop) & (not lock_event)
+        regular = active & (v >= v_fine) & (v1 > v_stop) & (not lock_event) & (not too_fast)
         st[R_STATUS, i] = REGULAR if regular else (SPECIAL if active else FROZEN)
         st[R_X, i] += h * 0.5 * (v + v1) if regular else 0.0
         st[R_T, i] += h if regular else 0.0
@@ -417,10 +469,11 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
     together: packed into the ``L_*`` rows, then one vectorised loop over them per part.
 
     A car is advanced (``REGULAR``) when none of its parts has a lock-up event (the test
-    of :func:`wheel_substep`) and it ends above ``v_stop``; the others are left as they
-    were, ``SPECIAL``, for :func:`car_substep`. Distance and time as there: trapezoid of
-    the sub-step's end speeds over ``h``. A function of its own, not inlined: a second
-    inlined copy of the ROS2 step sets off numba's IR scope warnings."""
+    of :func:`wheel_substep`) or a mode growing too fast for it, and it ends above
+    ``v_stop``; the others are left as they were, ``SPECIAL``, for :func:`car_substep`.
+    Distance and time as there: trapezoid of the sub-step's end speeds over ``h``. A
+    function of its own, not inlined: a second inlined copy of the ROS2 step sets off
+    numba's IR scope warnings."""
     literally(kid)
     m = 0
     parts_max = 0
@@ -448,7 +501,7 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
             vr = st[L_VR1, k]
             z = st[L_Z1, k]
             hf = st[L_HF, k]
-            v1, vr1, z1, omega_r_rate = _ros2(
+            v1, vr1, z1, omega_r_rate, too_fast = _ros2(
                 kid,
                 force,
                 fp,
@@ -466,6 +519,7 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
             )
             omega_r0 = v - vr
             event = (omega_r0 > 0.0) & ((v1 - vr1 <= 0.0) | (omega_r0 + hf * omega_r_rate <= 0.0))
+            event = event | too_fast
             run = (j < st[L_PARTS, k]) & (st[L_OK, k] != 0.0)
             st[L_OK, k] = 0.0 if run and event else st[L_OK, k]
             st[L_V1, k] = v1 if run else v
@@ -522,7 +576,7 @@ def _observer_pass(oc, inv_r, st, obs, noise, k, omega_noise, v_stop):
             _observe_car(oc, st, obs, i, (st[R_V, i] - st[R_VR, i]) * inv_r, v_stop)
 
 
-_N_PARAMS = 8  # length of the parameter tuple (the longest built-in vector)
+_N_PARAMS = 9  # length of the parameter tuple (the longest built-in vector)
 
 
 @nb.njit(cache=True, inline="always")
@@ -538,6 +592,7 @@ def param_tuple(fp):
         fp[5] if fp.size > 5 else 0.0,
         fp[6] if fp.size > 6 else 0.0,
         fp[7] if fp.size > 7 else 0.0,
+        fp[8] if fp.size > 8 else 0.0,
     )
 
 

@@ -16,6 +16,7 @@ R, J, M, SIGMA_V, SIGMA_W, KB, G = 0.323, 2.603, 1701.0, 0.005, 1.0, 0.9, 9.81
 FN = M * G / 4.0
 VS, SIGMA0, SIGMA1, SIGMA2, MU_C, MU_S, ALPHA, L = 10.0, 100.0, 0.7, 0.011, 0.35, 0.5, 0.5, 0.125
 P1, P2, P3, P4, P5 = 23.444, 3.3, 2.69, 1.015, 0.01
+VD = 0.25  # [m/s] dynamic model's damping decay sigma1*exp(-(vr/VD)^2) (MODEL.md 10)
 MODEL_IDS = {"lugre_dynamic": 0, "lugre_pseudo_static": 1, "parameter_based": 2}
 
 
@@ -45,13 +46,22 @@ def ref_static_mu(model, s, v, theta):
 
 
 @nb.njit(cache=True)
-def ref_plant_rates(model, v, w, z, pb, theta, kappa):
+def ref_damping(vr, vd):
+    """Bristle damping [s/m] at relative velocity ``vr`` [m/s]: SIGMA1 when ``vd`` is
+    infinite (the seed's), else SIGMA1*exp(-(vr/vd)^2)."""
+    if math.isinf(vd):
+        return SIGMA1
+    return SIGMA1 * math.exp(-((vr / vd) ** 2))
+
+
+@nb.njit(cache=True)
+def ref_plant_rates(model, v, w, z, pb, theta, kappa, vd=VD):
     """``(dv/dt, domega/dt, dz/dt, mu)`` of the plant, brake as a friction torque."""
     vr = v - R * w
     if model == 0:
         a = theta * SIGMA0 * abs(vr) / ref_h(vr) + kappa * R * abs(w)
         zdot = vr - a * z
-        mu = SIGMA0 * z + SIGMA1 * zdot + SIGMA2 * vr
+        mu = SIGMA0 * z + ref_damping(vr, vd) * zdot + SIGMA2 * vr
     else:
         zdot = 0.0
         mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta)
@@ -62,10 +72,11 @@ def ref_plant_rates(model, v, w, z, pb, theta, kappa):
 
 
 @nb.njit(cache=True)
-def ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa):
+def ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa, vd=VD):
     """Brake from free rolling at ``v0``; ``pressure[k]`` [psi] and ``theta_of_period[k]``
-    hold over period k. Returns per-period-end (v, omega, distance) rows and the stop
-    (distance, time); rows after the stop repeat the stopped state."""
+    hold over period k; ``vd`` [m/s]: the dynamic model's damping decay (inf: constant).
+    Returns per-period-end (v, omega, distance) rows and the stop (distance, time); rows
+    after the stop repeat the stopped state."""
     n_per = pressure.size
     steps = int(round(ctrl_dt / dt))
     v, w, z, x, t = v0, v0 / R, 0.0, 0.0, 0.0
@@ -77,7 +88,7 @@ def ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa):
         for _ in range(steps):
             if stopped:
                 break
-            dv, dw, zdot, _ = ref_plant_rates(model, v, w, z, pb, theta, kappa)
+            dv, dw, zdot, _ = ref_plant_rates(model, v, w, z, pb, theta, kappa, vd)
             v1 = v + dt * dv
             if v1 <= v_stop:
                 frac = (v - v_stop) / (v - v1)
@@ -106,11 +117,24 @@ def ref_observer_gains(alpha):
 
 @nb.njit(cache=True)
 def ref_run_observed(
-    model, theta, pressure, ctrl_dt, v0, v_stop, dt, w_hat0, v_hat0, alpha, k_gain, delta, tau_eq
+    model,
+    theta,
+    pressure,
+    ctrl_dt,
+    v0,
+    v_stop,
+    dt,
+    w_hat0,
+    v_hat0,
+    alpha,
+    k_gain,
+    delta,
+    tau_eq,
+    vd=VD,
 ):
     """Plant and continuous observer together by explicit Euler at ``dt`` (<= 0.5 us:
     the injection's time constant is ~0.9 us). The equivalent injection is the output of
-    ``tau_eq*dnu_eq/dt = nu - nu_eq``. Returns per-period-end rows
+    ``tau_eq*dnu_eq/dt = nu - nu_eq``; ``vd`` as in :func:`ref_run`. Returns per-period-end rows
     ``(v, omega, mu, omega_hat, v_hat, mu_hat, e_y)``; rows after the stop are NaN."""
     n_per = pressure.size
     steps = int(round(ctrl_dt / dt))
@@ -121,7 +145,7 @@ def ref_run_observed(
     for k in range(n_per):
         pb = pressure[k]
         for _ in range(steps):
-            dv, dw, zdot, mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0)
+            dv, dw, zdot, mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0, vd)
             e_y = w - w_hat
             nu = k_gain * e_y / (abs(e_y) + delta)
             dv_hat = -SIGMA_V * G * v_hat + g1 * e_y - 4.0 / M * nu
@@ -138,7 +162,7 @@ def ref_run_observed(
                 w_hat += dt * dw_hat
         if v <= v_stop:
             break
-        mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0)[3]
+        mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0, vd)[3]
         out[k, 0] = v
         out[k, 1] = w
         out[k, 2] = mu

@@ -156,9 +156,13 @@ def test_parameter_based_vr_terms_equal_the_slip_form():
             assert beyond == (pytest.approx(parameter_based_terms(1.0, v, theta, p, False)[0]), 0.0)
 
 
-def test_dynamic_partials_match_finite_differences():
-    p = LuGreDynamic(kappa=2.0).param_vector()
-    vr, v, z, theta = 3.0, 20.0, 0.002, 1.5
+@pytest.mark.parametrize(
+    "vr, vd", [(3.0, 0.25), (3.0, math.inf), (0.2, 0.25), (-0.15, 0.25), (0.4, 1.0)]
+)
+def test_dynamic_partials_match_finite_differences(vr, vd):
+    """Including dsigma1/dvr*dz/dt near vd, where the damping decays."""
+    p = LuGreDynamic(kappa=2.0, vd=vd).param_vector()
+    v, z, theta = 20.0, 0.002, 1.5
     base = lugre_dynamic_terms(vr, v, z, theta, p, True)
     e = 1e-7
     up_vr = lugre_dynamic_terms(vr + e, v, z, theta, p, False)
@@ -169,6 +173,43 @@ def test_dynamic_partials_match_finite_differences():
     assert base[4] == pytest.approx((up_vr[1] - dn_vr[1]) / (2 * e), rel=1e-5)
     assert base[3] == pytest.approx((up_z[0] - dn_z[0]) / (2e-10), rel=1e-5)
     assert base[5] == pytest.approx((up_z[1] - dn_z[1]) / (2e-10), rel=1e-5)
+
+
+def test_dynamic_damping_decays_with_sliding_speed():
+    """mu = sigma0*z + sigma1*exp(-(vr/vd)^2)*dz/dt + sigma2*vr (MODEL.md 10); vd = inf
+    is the seed's constant sigma1; the steady state does not depend on vd."""
+    vr, v, z, theta = 0.3, 20.0, 0.004, 2.0
+    h = 0.35 + 0.15 * math.exp(-math.sqrt(vr / 10.0))
+    zdot = vr - theta * 100.0 * vr / h * z
+    for vd, damping in [(0.25, 0.7 * math.exp(-((0.3 / 0.25) ** 2))), (math.inf, 0.7)]:
+        p = LuGreDynamic(vd=vd).param_vector()
+        mu, zd, *_ = lugre_dynamic_terms(vr, v, z, theta, p, False)
+        assert zd == pytest.approx(zdot, rel=1e-12)
+        assert mu == pytest.approx(100.0 * z + damping * zdot + 0.011 * vr, rel=1e-12)
+    assert LuGreDynamic().params.vd == 0.25
+    slips = np.linspace(0.0, 1.0, 11)
+    np.testing.assert_array_equal(
+        LuGreDynamic().mu_steady(slips, 20.0, 1.0),
+        LuGreDynamic(vd=math.inf).mu_steady(slips, 20.0, 1.0),
+    )
+
+
+def test_default_damping_keeps_a_forward_loaded_sliding_tyre_braking():
+    """mu = sigma0*z*(1 - sigma1(vr)*a/sigma0) + (sigma1(vr) + sigma2)*vr >= 0 for every
+    z >= 0 and vr >= 0 while sigma1(vr)*vr*theta/h <= 1: with vd = 0.25 m/s up to theta
+    6.4. The seed's constant sigma1 goes negative there (theta jumping up under a
+    sliding wheel leaves z above its new steady state)."""
+    vr = np.linspace(0.0, 5.0, 501)
+    z = np.linspace(0.0, 0.01, 41)  # up to mu_s/(theta*sigma0) at theta 0.5
+    for vd, ok in ((0.25, True), (math.inf, False)):
+        p = LuGreDynamic(vd=vd).param_vector()
+        lowest = min(
+            lugre_dynamic_terms(x, 20.0, zz, theta, p, False)[0]
+            for x in vr
+            for zz in z
+            for theta in (0.5, 1.0, 2.5, 5.0, 6.4)
+        )
+        assert (lowest >= 0.0) == ok, (vd, lowest)
 
 
 def test_dynamic_state_settles_to_steady_state_at_fixed_slip():
@@ -197,6 +238,15 @@ def test_registry_and_errors():
         make_friction_model("lugre_pseudo_static", L=-1)
     with pytest.raises(ValueError, match=r"LuGreDynamicParams.kappa must be >= 0"):
         make_friction_model("lugre_dynamic", kappa=-1)
+    for bad in (0.0, -1.0):
+        with pytest.raises(ValueError, match=r"LuGreDynamicParams.vd must be > 0"):
+            make_friction_model("lugre_dynamic", vd=bad)
+    for bad in (float("nan"), -math.inf):
+        with pytest.raises(ValueError, match=r"LuGreDynamicParams.vd must be finite"):
+            make_friction_model("lugre_dynamic", vd=bad)
+    with pytest.raises(ValueError, match=r"LuGreDynamicParams.kappa must be finite"):
+        make_friction_model("lugre_dynamic", kappa=math.inf)  # only vd may be infinite
+    assert make_friction_model("lugre_dynamic", vd=math.inf).params.vd == math.inf
     with pytest.raises(ValueError, match=r"ParameterBasedParams.p1 must be finite"):
         make_friction_model("parameter_based", p1=float("nan"))
     with pytest.raises(TypeError, match="friction_model must be a name"):

@@ -5,11 +5,13 @@ steady-state value, and the paper's initial mismatch."""
 from __future__ import annotations
 
 import csv
+import json
 import math
 
 import numpy as np
 import pytest
 
+from envs.friction import make_friction_model
 from train import paper
 
 SIGMA_V_G = 0.005 * 9.81  # [1/s] decay rate of e_v: the invariant zero of (A, D, C)
@@ -100,3 +102,13 @@ def test_metric_helpers_on_synthetic_traces():
     assert paper.lock_time(tr) == 0.5
     assert not paper.turning(tr)[(t >= 0.5) & (t <= 1.0)].any()
     assert paper.before_lock(tr).sum() == np.count_nonzero(t < 0.5)
+
+
+def test_the_paper_runs_the_seeds_constant_damping(quick_run):
+    """Dynamic LuGre as the seed prints it (vd = inf: constant sigma1), recorded in
+    run.json; the other models are the package's defaults."""
+    assert paper.seed_model("lugre_dynamic").params.vd == math.inf
+    for name in ("lugre_pseudo_static", "parameter_based"):
+        assert paper.seed_model(name) == make_friction_model(name)
+    info = json.loads((quick_run[0] / "run.json").read_text())
+    assert info["friction_parameters"] == {"lugre_dynamic": {"vd": "inf"}}

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 from envs.friction import BUILTIN_MODELS, Burckhardt, StaticFrictionModel, make_friction_model
 from envs.friction.lugre import _pseudo_static_curve
 from envs.params import VehicleParams
-from envs.simulator import Simulator
+from envs.road import RoadProfile
+from envs.simulator import DEFAULT_PHYSICS_DT, Simulator
 
 
 @pytest.mark.parametrize("vehicle", [VehicleParams(), VehicleParams(sigma_w=0.0)])
@@ -155,3 +156,129 @@ def test_speeds_returned_by_run_profile_helper_decrease():
     sim.reset(v0=20.0)
     v = run_profile(sim, [3000.0] * 2000)
     assert np.all(np.diff(v[:, 0]) <= 0) and sim.stopped[0]
+
+
+# -- theta jumps, pressure switches: no energy is made (MODEL.md 10) ----------------------
+P_LOCK = lock_pressure(0.5)  # above lock on every built-in model for theta >= 0.5
+M_Q = VEHICLE.m / 4.0  # [kg] the quarter-car's mass
+
+
+def _energy(sim):
+    """Mechanical energy of each quarter-car [J]: the car's and the wheel's kinetic energy
+    and the bristles' elastic energy ``Fn*sigma0*z^2/2`` (dynamic LuGre)."""
+    sigma0 = getattr(sim.model.params, "sigma0", 0.0) if sim.model.has_state else 0.0
+    return (
+        0.5 * M_Q * sim.v**2
+        + 0.5 * VEHICLE.J * sim.omega**2
+        + 0.5 * VEHICLE.Fn * sigma0 * sim.z**2
+    )
+
+
+def _check_physics_steps(sim, thetas, pressures):
+    """Step ``sim`` one physics step per entry and check every step: all finite, omega >=
+    0, the energy never rises, and the speed never rises over a step that starts and ends
+    with the wheel no faster than the road (vr >= 0) and the bristles not pushed back
+    (z >= 0). Returns the largest speed rise over any step [m/s]."""
+    worst = -np.inf
+    for theta, p in zip(thetas, pressures, strict=True):
+        v0, e0 = sim.v.copy(), _energy(sim)
+        forward0 = (sim.v - VEHICLE.r * sim.omega >= 0) & (sim.z >= 0)
+        moving = ~sim.stopped
+        sim.step(p, theta)
+        assert np.all(np.isfinite(sim.plant)) and np.all(np.isfinite(sim.obs))
+        assert np.all(sim.omega >= 0.0)
+        rise = np.where(moving, sim.v - v0, -np.inf)
+        worst = max(worst, float(np.max(rise)))
+        e_rise = np.where(moving, _energy(sim) - e0, -np.inf)
+        assert np.all(e_rise <= 1e-10 * e0), f"energy rose by {np.max(e_rise)} J"
+        forward = forward0 & (sim.v - VEHICLE.r * sim.omega >= 0) & (sim.z >= 0)
+        assert np.all(rise[forward] <= 1e-9), f"speed rose by {np.max(rise[forward])} m/s"
+        if np.all(sim.stopped):
+            break
+    return worst
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    model=st.sampled_from(BUILTIN_MODELS),
+    v0=st.floats(1.0, 60.0),
+    segments=st.lists(
+        st.tuples(st.floats(0.5, 5.0), st.booleans(), st.integers(1, 80)),
+        min_size=2,
+        max_size=12,
+    ),
+)
+def test_theta_jumps_under_switched_pressure_make_no_energy(model, v0, segments):
+    """Every physics step (control_dt = physics_dt) over roads jumping both ways in 0.5 to
+    5 and pressure switched between 0 and above lock, from up to 60 m/s: see
+    :func:`_check_physics_steps`. The speed may rise only when the wheel has spun up past
+    the road (a release at low speed) and the bristle spring gives back its energy."""
+    sim = Simulator(model, control_dt=DEFAULT_PHYSICS_DT)
+    sim.reset(v0=v0, theta=segments[0][0])
+    thetas = [th for th, _, n in segments for _ in range(n)] * 4
+    pressures = [P_LOCK * high for _, high, n in segments for _ in range(n)] * 4
+    _check_physics_steps(sim, thetas, pressures)
+
+
+# The issue's road profiles: (distance_m, theta) pieces, braking from 33 m/s.
+ISSUE_PROFILES = (((0.0, 0.7), (30.0, 4.6)), ((0.0, 4.2), (10.0, 0.6), (30.0, 4.8)))
+
+
+def _profile_rise(model, pieces, pressure=8000.0):
+    """Largest speed rise [m/s] over one physics step, braking from 33 m/s at
+    ``pressure`` (the env's full pressure) on a road theta(distance)."""
+    road = RoadProfile(pieces)
+    sim = Simulator(model, control_dt=DEFAULT_PHYSICS_DT)
+    sim.reset(v0=33.0, theta=road.theta_at(0.0))
+    worst = -np.inf
+    while not sim.stopped[0]:
+        v0 = sim.v[0]
+        sim.step(pressure, road.theta_at(sim.distance[0]))
+        worst = max(worst, sim.v[0] - v0)
+    return worst
+
+
+@pytest.mark.parametrize("pieces", ISSUE_PROFILES)
+def test_road_change_under_a_sliding_wheel_does_not_push_the_car(pieces):
+    assert _profile_rise("lugre_dynamic", pieces) <= 1e-9
+
+
+@pytest.mark.parametrize("pieces", ISSUE_PROFILES)
+def test_constant_damping_pushes_the_car_on_a_road_change(pieces):
+    """The seed's constant sigma1 (vd = inf): the damping term turns mu negative while z
+    relaxes after theta jumps up, and the car gains 0.028 and 0.034 m/s in one step."""
+    seed = make_friction_model("lugre_dynamic", vd=math.inf)
+    assert _profile_rise(seed, pieces) > 0.02
+
+
+def test_jump_under_a_locked_wheel_at_low_speed_in_both_directions():
+    """Locked wheels from 1.5 to 33 m/s on theta 0.5 and 5, jumping to the other value at
+    every physics step of a 10 ms window: the default model never speeds up."""
+    v0 = np.array([1.5, 2.5, 4.0, 8.0, 16.0, 33.0] * 2)
+    start = np.repeat([0.5, 5.0], 6)
+    sim = Simulator("lugre_dynamic", n=v0.size, control_dt=DEFAULT_PHYSICS_DT)
+    sim.reset(v0=v0, theta=start)
+    thetas = [start] * 60 + [np.where((k // 3) % 2 == 0, 5.5 - start, start) for k in range(60)]
+    assert _check_physics_steps(sim, thetas, [P_LOCK] * len(thetas)) <= 1e-9
+
+
+def test_release_at_low_speed_lets_the_bristle_spring_push_the_car():
+    """Lock on a grippy road at 3 m/s, then release: the wheel spins up past the road and
+    the loaded bristles give their elastic energy back, so the car speeds up a little
+    under either damping form (a physical rebound, not made energy): its kinetic energy
+    rises by less than the wheel's and the spring's energy at its slowest instant."""
+    for model in ("lugre_dynamic", make_friction_model("lugre_dynamic", vd=math.inf)):
+        sim = Simulator(model, control_dt=DEFAULT_PHYSICS_DT)
+        sim.reset(v0=3.0, theta=0.5)
+        for _ in range(40):
+            sim.step(P_LOCK)
+        rows = []
+        for _ in range(100):
+            assert _check_physics_steps(sim, [0.5], [0.0]) < 0.01
+            rows.append((sim.v[0], _energy(sim)[0]))
+        v, energy = np.array(rows).T
+        k = int(np.argmin(v))
+        rise = v[k:].max() - v[k]
+        assert rise > 1e-4
+        stored = energy[k] - 0.5 * M_Q * v[k] ** 2  # the wheel's and the spring's
+        assert 0.5 * M_Q * (v[k:].max() ** 2 - v[k] ** 2) < stored

@@ -10,6 +10,13 @@ Scenarios
     omega_hat = omega + 31 rad/s (154.8) and v_hat = 50 m/s. ``--quick`` runs only
     ``lugre_dynamic`` at theta = 1, noise-free and noisy, for 1 s (used by the tests).
 
+Friction models
+    As the seed prints them: ``lugre_dynamic`` with the seed's constant bristle damping
+    ``sigma1`` (``vd = math.inf``, :data:`SEED_FORMS`), not the package's default
+    ``sigma1*exp(-(vr/vd)^2)`` with ``vd = 0.25 m/s`` (MODEL.md 10). The two differ only
+    where the wheel slides with ``z`` away from its steady state; on these constant
+    roads the table moves by at most 4e-5 in ``mu_err_rms`` and 6e-5 in ``mu_err_max``.
+
 Brake pressure (the paper does not give its signals)
     Ramp-and-hold: ``Pb(t) = P_hold * min(t / 0.5 s, 1)``, evaluated at the start of each
     5 ms control period, with ``P_hold = VehicleParams().lock_pressure(0.9 * mu_peak)``,
@@ -59,6 +66,7 @@ from __future__ import annotations
 import csv
 import importlib.metadata
 import json
+import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -67,12 +75,14 @@ import numpy as np
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from envs.friction import make_friction_model
+from envs.friction import FrictionModel, make_friction_model
 from envs.params import VehicleParams
 from envs.simulator import Simulator
 from observer.params import ObserverParams
 
 MODELS = ("lugre_dynamic", "lugre_pseudo_static", "parameter_based")
+# Parameters that make a model the seed's where the package's default departs from it.
+SEED_FORMS = {"lugre_dynamic": {"vd": math.inf}}
 THETAS = (1.0, 2.0, 4.0)
 V0 = 40.0  # [m/s] initial speed, free rolling
 OMEGA_HAT0_OFFSET = 31.0  # [rad/s] observer omega mismatch (paper: 124 vs 155)
@@ -158,10 +168,15 @@ def scenarios(quick: bool = False) -> list[Scenario]:
     return runs + [Scenario("lugre_dynamic", 1.0, **noisy)]
 
 
+def seed_model(model: str) -> FrictionModel:
+    """The friction model ``model`` in the seed's form (:data:`SEED_FORMS`)."""
+    return make_friction_model(model, **SEED_FORMS.get(model, {}))
+
+
 def hold_pressure(model: str, theta: float, vehicle: VehicleParams) -> float:
     """Hold level [psi]: the brake torque of HOLD_FRACTION times the model's steady-state
     peak friction at V_PEAK on road ``theta``."""
-    _, mu_peak = make_friction_model(model).peak(V_PEAK, theta)
+    _, mu_peak = seed_model(model).peak(V_PEAK, theta)
     return vehicle.lock_pressure(HOLD_FRACTION * mu_peak)
 
 
@@ -180,7 +195,7 @@ def simulate(sc: Scenario, seed: int = 0) -> dict[str, np.ndarray]:
     array over the control instants, t = 0 included (SI units, pressure in psi)."""
     vehicle = VehicleParams()
     sim = Simulator(
-        sc.model,
+        seed_model(sc.model),
         vehicle=vehicle,
         observer=ObserverParams(tau_mu=sc.tau_mu),
         omega_noise=sc.noise,
@@ -451,6 +466,11 @@ def write_run_info(out: Path, quick: bool, seed: int, runs: list[Scenario]) -> N
         "args": {"out": str(out), "quick": quick, "seed": seed},
         "package_version": importlib.metadata.version("abs-smo-gym"),
         "scenarios": [asdict(sc) | {"name": sc.name} for sc in runs],
+        # the seed's forms; an infinite value is written as the string "inf"
+        "friction_parameters": {
+            m: {k: v if math.isfinite(v) else str(v) for k, v in p.items()}
+            for m, p in SEED_FORMS.items()
+        },
     }
     (out / "run.json").write_text(json.dumps(info, indent=2))
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import astuple, dataclass, fields
+from typing import ClassVar
 
 import numba as nb
 import numpy as np
@@ -47,11 +48,19 @@ _PEAK_GRID = 2001  # slip grid for the coarse search of the steady-state maximum
 
 @dataclass(frozen=True)
 class FrictionParams:
-    """Base for frozen friction-parameter records; subclasses validate in ``_check``."""
+    """Base for frozen friction-parameter records; subclasses validate in ``_check``.
+
+    Every field must be a finite real number, except those named in ``infinite_ok``,
+    which may also be ``+inf`` (a limit of the model, such as constant damping)."""
+
+    infinite_ok: ClassVar[frozenset[str]] = frozenset()
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            check_real(type(self).__name__, f.name, getattr(self, f.name))
+            value = getattr(self, f.name)
+            if f.name in self.infinite_ok and isinstance(value, float) and value == math.inf:
+                continue
+            check_real(type(self).__name__, f.name, value)
         self._check()
 
     def _check(self) -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numba as nb
 
@@ -27,8 +28,12 @@ from .base import (
     odd_slip,
 )
 
-# Parameter-vector layout shared by both LuGre models (the dataclass field order).
-_VS, _SIGMA0, _SIGMA1, _SIGMA2, _MU_C, _MU_S, _ALPHA, _EXTRA = range(8)
+# Parameter-vector layout shared by both LuGre models (the dataclass field order); the
+# dynamic model has one entry more, its damping-decay speed ``vd``.
+_VS, _SIGMA0, _SIGMA1, _SIGMA2, _MU_C, _MU_S, _ALPHA, _EXTRA, _VD = range(9)
+
+
+VD_DEFAULT = 0.25  # [m/s] damping-decay speed of the dynamic model (MODEL.md 10)
 
 
 @dataclass(frozen=True)
@@ -53,10 +58,14 @@ class LuGreParams(FrictionParams):
 @dataclass(frozen=True)
 class LuGreDynamicParams(LuGreParams):
     kappa: float = 0.0  # [1/m] lumped-tyre term -kappa*r*|omega|*z in dz/dt (0: the seed's)
+    vd: float = VD_DEFAULT  # [m/s] damping decay: sigma1*exp(-(vr/vd)^2) (inf: the seed's)
+
+    infinite_ok: ClassVar[frozenset[str]] = frozenset({"vd"})
 
     def _check(self) -> None:
         super()._check()
         self._require("kappa", self.kappa >= 0, ">= 0")
+        self._require("vd", self.vd > 0, "> 0 (math.inf: constant damping)")
 
 
 @dataclass(frozen=True)
@@ -89,11 +98,14 @@ def stribeck(vr_abs, p, sqrt_exponent=False):
 
 @nb.njit(cache=True, inline="always")
 def lugre_dynamic_terms(vr, v, z, theta, p, want_slope, sqrt_exponent=False):
-    """Dynamic LuGre (MODEL.md 3.1) at relative velocity ``vr`` [m/s], speed ``v`` [m/s],
-    bristle state ``z`` [m]: ``(mu, dz/dt, dmu/dvr, dmu/dz, d(dz/dt)/dvr, d(dz/dt)/dz)``.
+    """Dynamic LuGre (MODEL.md 3.1, 10) at relative velocity ``vr`` [m/s], speed ``v``
+    [m/s], bristle state ``z`` [m]: ``(mu, dz/dt, dmu/dvr, dmu/dz, d(dz/dt)/dvr,
+    d(dz/dt)/dz)``.
 
     ``dz/dt = vr - a*z`` with ``a = theta*sigma0*|vr|/h + kappa*|v - vr|`` [1/s]
-    (``r*|omega| = |v - vr|``) and ``mu = sigma0*z + sigma1*dz/dt + sigma2*vr``.
+    (``r*|omega| = |v - vr|``) and ``mu = sigma0*z + sigma1(vr)*dz/dt + sigma2*vr`` with
+    ``sigma1(vr) = sigma1*exp(-(vr/vd)^2)``; ``vd = inf`` gives ``exp(-0) = 1`` exactly,
+    the seed's constant damping, and a zero ``dsigma1/dvr``.
     """
     vr_abs = abs(vr)
     h, q = stribeck(vr_abs, p, sqrt_exponent)
@@ -101,18 +113,22 @@ def lugre_dynamic_terms(vr, v, z, theta, p, want_slope, sqrt_exponent=False):
     # a divided by h itself, not times inv_h: a multiply less on the chain after h
     a = theta * p[_SIGMA0] * vr_abs / h + p[_EXTRA] * abs(v - vr)
     zdot = vr - a * z
-    mu = p[_SIGMA0] * z + p[_SIGMA1] * zdot + p[_SIGMA2] * vr
+    inv_vd = 1.0 / p[_VD]  # loop-invariant; 0 for vd = inf
+    ratio = vr * inv_vd
+    sigma1 = p[_SIGMA1] * vexp(-(ratio * ratio))  # independent of h: off the chain
+    mu = p[_SIGMA0] * z + sigma1 * zdot + p[_SIGMA2] * vr
     if not want_slope:
         return mu, zdot, 0.0, 0.0, 0.0, 0.0
     sgn = 1.0 if vr > 0.0 else (-1.0 if vr < 0.0 else 0.0)
     sgn_w = 1.0 if v > vr else (-1.0 if v < vr else 0.0)
     da_dvr = theta * p[_SIGMA0] * sgn * (h - q) * inv_h * inv_h - p[_EXTRA] * sgn_w
     dzdot_dvr = 1.0 - z * da_dvr
+    dsigma1_dvr = -2.0 * ratio * inv_vd * sigma1
     return (
         mu,
         zdot,
-        p[_SIGMA1] * dzdot_dvr + p[_SIGMA2],
-        p[_SIGMA0] - p[_SIGMA1] * a,
+        sigma1 * dzdot_dvr + p[_SIGMA2] + dsigma1_dvr * zdot,
+        p[_SIGMA0] - sigma1 * a,
         dzdot_dvr,
         -a,
     )
@@ -137,13 +153,29 @@ def _dynamic_force(vr, v, z, theta, p, out):
 
 
 class LuGreDynamic(FrictionModel):
-    """Dynamic LuGre point-contact model (seed eqs 5-7, MODEL.md 3.1)::
+    """Dynamic LuGre point-contact model (seed eqs 5-7, MODEL.md 3.1 and 10)::
 
-        dz/dt = vr - theta*sigma0*|vr|/h(vr)*z - kappa*r*|omega|*z
-        mu    = sigma0*z + sigma1*dz/dt + sigma2*vr
+        dz/dt      = vr - theta*sigma0*|vr|/h(vr)*z - kappa*r*|omega|*z
+        mu         = sigma0*z + sigma1(vr)*dz/dt + sigma2*vr
+        sigma1(vr) = sigma1*exp(-(vr/vd)^2)
 
     ``z`` [m] is the mean bristle deflection; the core integrates it. Steady state at
-    constant ``vr``: ``mu_ss = sigma0*vr/a + sigma2*vr``.
+    constant ``vr`` (``dz/dt = 0``, so ``vd`` plays no part): ``mu_ss = sigma0*vr/a +
+    sigma2*vr``.
+
+    **Damping** ``vd`` [m/s] (default 0.25): the speed-dependent bristle damping of Olsson,
+    Astrom, Canudas de Wit, Gafvert, Lischinsky (1998), "Friction models and friction
+    compensation", Eur. J. Control 4(3). It keeps the micro-slip damping and removes it
+    at sliding speeds. ``vd = math.inf`` is the seed's constant ``sigma1``. With ``kappa =
+    0`` and ``a = theta*sigma0*|vr|/h`` the tyre dissipates the power ``Fn*(sigma0*a*z^2 +
+    sigma1(vr)*vr*dz/dt + sigma2*vr^2)`` [W], >= 0 for every ``z`` only while
+    ``sigma1(vr)*|vr|*theta/h <= 4``. The constant ``sigma1`` breaks that above ``|vr| =
+    4*h/(theta*sigma1)`` (2.5 m/s dry, 0.5 m/s at theta = 5). Then a jump of theta up
+    under a sliding wheel makes ``sigma1*dz/dt`` drive ``mu`` negative while ``z`` relaxes
+    to its smaller steady state, and the car speeds up (by up to 0.07 m/s in one 0.5 ms
+    step for theta 0.5 to 4 or 5). With ``vd = 0.25`` the largest ``sigma1(vr)*|vr|/h`` is
+    0.156 (at ``vr`` = 0.18 m/s). So ``mu >= 0`` for every ``z >= 0``, ``vr >= 0`` and
+    theta up to 6.4 (``sigma1(vr)*a <= sigma0``), and the tyre dissipates up to theta 25.
 
     With ``kappa = 0`` (the seed's model, the default) the steady state has **no peak in
     slip**: ``mu_ss = h(vr)/theta + sigma2*vr`` is a Stribeck curve in ``vr`` alone, so the
