@@ -140,15 +140,20 @@ def test_envelope_is_finite_under_bang_bang_pressure(model_name, theta):
     pressures=st.lists(st.floats(0.0, 2e4), min_size=1, max_size=120),
 )
 def test_random_pressure_sequences_keep_the_state_physical(model, theta, v0, pressures):
+    """Per control period under random pressures: finite, omega >= 0, no energy made. The
+    static models store no energy, so their speed never rises; the dynamic model's may,
+    by the bristle spring's rebound after a release at low speed (see below)."""
     sim = Simulator(model)
     sim.reset(v0=v0, theta=theta)
-    v_prev = v0
+    v_prev, e_prev = v0, _energy(sim)[0]
     for p in pressures * 3:
         sim.step(p)
         assert np.all(np.isfinite(sim.plant))
         assert sim.omega[0] >= 0.0
-        assert sim.v[0] <= v_prev + 1e-12
-        v_prev = sim.v[0]
+        assert _energy(sim)[0] <= e_prev * (1 + 1e-10)
+        if not sim.model.has_state:
+            assert sim.v[0] <= v_prev + 1e-12
+        v_prev, e_prev = sim.v[0], _energy(sim)[0]
 
 
 def test_speeds_returned_by_run_profile_helper_decrease():
