@@ -11,7 +11,7 @@ from agents import make_sb3_vec_env
 from agents.controllers import CONTROLLERS, make_controller
 from envs import ENV_ID
 from train.evaluate import run_episode
-from train.scenarios import Scenario, ideal_distance
+from train.scenarios import Scenario, ideal_distance, locked_ideal_distance
 
 
 def test_names_and_errors():
@@ -95,15 +95,24 @@ def test_controllers_run_on_the_sb3_adapter_with_evaluate_policy():
 
 
 def test_ideal_distance_closed_forms():
-    # the dynamic LuGre steady state peaks at lock: the integral of the sliding friction
+    # the dynamic LuGre steady state peaks at lock: the locked ideal is the integral of
+    # the sliding friction
     s = Scenario("t", "lugre_dynamic", 2.0, 30.0)
     from envs.friction import make_friction_model
 
     model = make_friction_model("lugre_dynamic")
     v = np.linspace(0.5, 30.0, 20001)
     f = v / (VEHICLE.g * model.mu_steady(1.0, v, 2.0) + VEHICLE.sigma_v * VEHICLE.g * v)
-    assert ideal_distance(s) == pytest.approx(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(v)),
-                                              rel=1e-3)
+    assert locked_ideal_distance(s) == pytest.approx(
+        np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(v)), rel=1e-3)
+    # the ABS ideal takes the best slip in [0, lock_slip]: the curve's maximum there, on
+    # a fine slip grid at every speed
+    slips = np.linspace(0.0, 0.5, 5001)[1:]
+    mu_abs = np.array([model.mu_steady(slips, x, 2.0).max() for x in v[::50]])
+    f = v[::50] / (VEHICLE.g * mu_abs + VEHICLE.sigma_v * VEHICLE.g * v[::50])
+    assert ideal_distance(s) == pytest.approx(
+        np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(v[::50])), rel=2e-3)
+    assert ideal_distance(s, max_slip=1.0) == locked_ideal_distance(s)
     # a profile with one theta is the constant road
     same = Scenario("t", "parameter_based", ((0.0, 2.0), (10.0, 2.0)), 30.0)
     assert ideal_distance(same) == pytest.approx(
@@ -113,3 +122,16 @@ def test_ideal_distance_closed_forms():
     dry = ideal_distance(Scenario("t", "parameter_based", 1.0, 30.0))
     icy = ideal_distance(Scenario("t", "parameter_based", 4.0, 30.0))
     assert dry < mixed < icy
+
+
+def test_abs_ideal_against_the_locked_ideal_model_md_values():
+    """MODEL.md 8: dynamic LuGre at theta 2.5 from 40 m/s, 196.0 m for the ABS ideal
+    (slip at most 0.5) against 153.1 m for the locked wheel; the parameter-based model
+    peaks at 0.2125 < 0.5 for every speed, so both ideals agree."""
+    s = Scenario("t", "lugre_dynamic", 2.5, 40.0)
+    assert ideal_distance(s) == pytest.approx(196.0, abs=0.05)
+    assert locked_ideal_distance(s) == pytest.approx(153.1, abs=0.05)
+    pb = Scenario("t", "parameter_based", 1.0, 40.0)
+    assert ideal_distance(pb) == locked_ideal_distance(pb)
+    with pytest.raises(ValueError, match="max_slip must be in"):
+        ideal_distance(pb, max_slip=0.0)

@@ -308,3 +308,19 @@ def test_register_a_user_model():
     )
     with pytest.raises(ValueError, match="already taken"):
         register_friction_model(type("Other", (Linear,), {}))
+
+
+def test_peak_within_a_slip_limit():
+    """``peak(v, theta, max_slip)``: below the curve's peak (0.2093, MODEL.md 3.2) the limit
+    itself is the best slip; above it the peak is unchanged; dynamic LuGre, which peaks at
+    lock, gives its value at the limit."""
+    model = make_friction_model("lugre_pseudo_static")
+    s, mu = model.peak(20.0, 1.0, max_slip=0.1)
+    assert s == 0.1 and mu == pytest.approx(0.9515, abs=5e-5)
+    assert model.peak(20.0, 1.0, max_slip=0.5) == pytest.approx(model.peak(20.0, 1.0))
+    dynamic = make_friction_model("lugre_dynamic")
+    s, mu = dynamic.peak(20.0, 1.0, max_slip=0.5)
+    assert s == 0.5 and mu == pytest.approx(float(dynamic.mu_steady(0.5, 20.0, 1.0)))
+    for bad in (0.0, 1.5, math.nan):
+        with pytest.raises(ValueError, match="max_slip"):
+            model.peak(20.0, 1.0, max_slip=bad)

@@ -44,7 +44,7 @@ def test_shipped_policy_beats_full_pressure_without_locking(scenario):
     assert learned["terminated"]
     assert learned["stopping_distance_m"] < full["stopping_distance_m"]
     assert learned["locked_fraction"] < 0.01 < full["locked_fraction"]
-    assert learned["distance_ratio"] < 1.1  # within 10 % of the ideal-slip stop
+    assert learned["distance_ratio"] < 1.1  # within 10 % of the ABS ideal
 
 
 def test_card_figures_are_what_the_suite_gives_for_one_scenario():

@@ -51,8 +51,9 @@ SHORT_FORMS = {
         "--num-threads 1 --eval-freq -1 -params n_envs:2 n_steps:64",
     "python -m train evaluate --policy logs/ppo/QuarterCarBraking-v0_1/QuarterCarBraking-v0.zip "
     "--suite standard --out runs/eval_zoo":
-        "python -m train evaluate --policy logs/ppo/QuarterCarBraking-v0_1/QuarterCarBraking-v0.zip "
-        "--suite quick --out runs/eval_zoo --no-plots",
+        "python -m train evaluate --policy "
+        "logs/ppo/QuarterCarBraking-v0_1/QuarterCarBraking-v0.zip --suite quick "
+        "--out runs/eval_zoo --no-plots",
     "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs -f logs "
     "--no-render":
         "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs -f logs "

@@ -1,5 +1,6 @@
-"""Evaluate ABS policies on a scenario suite: stopping distance against the ideal-slip
-distance, lock-up, and the observer's accuracy inside the closed loop.
+"""Evaluate ABS policies on a scenario suite: stopping distance against the ABS ideal (the
+best stop with the slip held at most ``lock_slip``; the unconstrained, possibly locked,
+ideal beside it), lock-up, and the observer's accuracy inside the closed loop.
 
     python -m train evaluate --policy slip_tracking rule_based --suite standard --out DIR
 
@@ -27,13 +28,13 @@ from agents.controllers import CONTROLLERS, make_controller
 from agents.pretrained import as_env_policy, load_pretrained, load_sb3_model, pretrained_names
 
 from . import progress
-from .scenarios import Scenario, get_suite, ideal_distance
+from .scenarios import Scenario, get_suite, ideal_distance, locked_ideal_distance
 
 RESULT_COLUMNS = (
     "scenario", "policy", "friction_model", "theta", "v0", "omega_noise", "seed",
-    "stopping_distance_m", "stopping_time_s", "ideal_distance_m", "distance_ratio",
-    "locked_fraction", "peak_slip", "mu_hat_rmse", "mu_hat_max_err", "v_hat_rmse",
-    "v_hat_max_err", "pressure_activity", "terminated",
+    "stopping_distance_m", "stopping_time_s", "ideal_distance_m", "locked_ideal_distance_m",
+    "distance_ratio", "locked_fraction", "peak_slip", "mu_hat_rmse", "mu_hat_max_err",
+    "v_hat_rmse", "v_hat_max_err", "pressure_activity", "terminated",
 )
 PRETRAINED_PREFIX = "pretrained:"
 
@@ -96,7 +97,7 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
             trace[k].append(info[k])
     trace = {k: np.asarray(v) for k, v in trace.items()}
     cfg = env.unwrapped.config
-    ideal = ideal_distance(scenario, cfg["v_stop"])
+    ideal = ideal_distance(scenario, cfg["v_stop"], cfg["lock_slip"])
     steps = trace["time"][1:]
     mu_err = trace["mu_hat"][1:] - trace["mu"][1:]
     v_err = trace["v_hat"][1:] - trace["v"][1:]
@@ -112,6 +113,7 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
         "stopping_distance_m": info["distance"],
         "stopping_time_s": info["time"],
         "ideal_distance_m": ideal,
+        "locked_ideal_distance_m": locked_ideal_distance(scenario, cfg["v_stop"]),
         "distance_ratio": info["distance"] / ideal,
         "locked_fraction": float(np.mean(trace["slip"][1:] > cfg["lock_slip"])),
         "peak_slip": float(np.max(trace["slip"])),
@@ -217,7 +219,7 @@ def _plot_ratios(path: Path, summary: list[dict]) -> None:
         ax.bar(np.arange(len(models)) + k * width, vals, width, label=policy)
     ax.axhline(1.0, color="k", lw=1)
     ax.set_xticks(np.arange(len(models)) + 0.4 - width / 2, models, fontsize=8)
-    ax.set_ylabel("stopping distance / ideal-slip distance")
+    ax.set_ylabel("stopping distance / ABS ideal")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -256,7 +258,8 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
         writer = csv.DictWriter(fh, fieldnames=list(summary[0]))
         writer.writeheader()
         writer.writerows(summary)
-    table = (markdown_table(summary) + "\n\nDistance ratio to the ideal-slip stop, mean / worst:"
+    table = (markdown_table(summary)
+             + "\n\nDistance ratio to the ABS ideal (slip <= lock_slip), mean / worst:"
              + "\n\n" + side_by_side(summary))
     (out / "summary.md").write_text(table + "\n")
     if plots:

@@ -1,4 +1,6 @@
-"""Named evaluation scenario sets and the ideal-slip stopping distance (MODEL.md 8)."""
+"""Named evaluation scenario sets and the ideal stopping distances (MODEL.md 8): the ABS
+ideal (the best stop with the slip held at most ``lock_slip``) and the locked ideal (the
+best stop over the whole curve, which may need a locked wheel)."""
 
 from __future__ import annotations
 
@@ -7,6 +9,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from envs.config import default_config
 from envs.friction import BUILTIN_MODELS, make_friction_model
 from envs.params import VehicleParams
 from envs.road import RoadProfile
@@ -78,34 +81,47 @@ def get_suite(name: str) -> list[Scenario]:
 
 _V_GRID = 240  # speed points at which mu_star is computed (peak search)
 _V_FINE = 20_000  # speed points of the road-profile integration (interpolated mu_star)
+LOCK_SLIP = default_config()["lock_slip"]  # the env's default ABS limit on the slip
 
 
 @lru_cache(maxsize=256)
-def _mu_star_grid(model_name: str, theta: float, v0: float, v_stop: float) -> tuple:
+def _mu_star_grid(model_name: str, theta: float, v0: float, v_stop: float,
+                  max_slip: float) -> tuple:
     model = make_friction_model(model_name)
     v = np.linspace(v_stop, v0, _V_GRID)
-    return v, np.array([model.peak(x, theta)[1] for x in v])
+    return v, np.array([model.peak(x, theta, max_slip)[1] for x in v])
 
 
-def ideal_distance(scenario: Scenario, v_stop: float = 0.5) -> float:
-    """Distance [m] from ``v0`` to ``v_stop`` with the steady-state peak friction
-    ``mu_star(v, theta)`` at every speed (MODEL.md 8): the integral of
-    ``v/(g*mu_star + sigma_v*g*v) dv``; on a road profile ``dx/dv`` is integrated from
-    ``v0`` down with theta taken at the current distance."""
+def ideal_distance(scenario: Scenario, v_stop: float = 0.5,
+                   max_slip: float = LOCK_SLIP) -> float:
+    """The ABS ideal: distance [m] from ``v0`` to ``v_stop`` with the steady-state peak
+    friction ``mu_star(v, theta)`` over slip in ``[0, max_slip]`` at every speed
+    (MODEL.md 8): the integral of ``v/(g*mu_star + sigma_v*g*v) dv``; on a road profile
+    ``dx/dv`` is integrated from ``v0`` down with theta taken at the current distance.
+    ``max_slip`` is the env's ``lock_slip`` (0.5 by default); 1 gives
+    :func:`locked_ideal_distance`."""
     veh = VehicleParams()
     g, drag = veh.g, veh.sigma_v * veh.g
     if not isinstance(scenario.theta, tuple):
-        v, mu = _mu_star_grid(scenario.friction_model, scenario.theta, scenario.v0, v_stop)
+        v, mu = _mu_star_grid(scenario.friction_model, scenario.theta, scenario.v0, v_stop,
+                              max_slip)
         f = v / (g * mu + drag * v)
         return float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(v)))
     profile = RoadProfile(scenario.theta)
     v_fine = np.linspace(v_stop, scenario.v0, _V_FINE)  # mu_star is smooth in v
     grids = {}
     for t in set(profile.thetas.tolist()):
-        v, mu = _mu_star_grid(scenario.friction_model, t, scenario.v0, v_stop)
+        v, mu = _mu_star_grid(scenario.friction_model, t, scenario.v0, v_stop, max_slip)
         grids[t] = v_fine / (g * np.interp(v_fine, v, mu) + drag * v_fine)  # dx/dv
     x = 0.0
     for k in range(_V_FINE - 1, 0, -1):  # from v0 down, trapezoid in v
         f = grids[profile.theta_at(x)]
         x += 0.5 * (f[k] + f[k - 1]) * (v_fine[k] - v_fine[k - 1])
     return float(x)
+
+
+def locked_ideal_distance(scenario: Scenario, v_stop: float = 0.5) -> float:
+    """The unconstrained ideal: :func:`ideal_distance` over the whole curve (slip up to 1,
+    the locked wheel). For dynamic LuGre, whose steady state peaks at lock, it is the
+    locked-wheel stop, which no ABS may use."""
+    return ideal_distance(scenario, v_stop, max_slip=1.0)

@@ -182,17 +182,21 @@ class FrictionModel(ABC):
         )
         return out if out.ndim else float(out)
 
-    def peak(self, v: float, theta: float) -> tuple[float, float]:
-        """``(slip, mu)`` of the maximum of the steady-state curve over slip in [0, 1] at
-        speed ``v`` [m/s] and road ``theta``: a 2001-point grid refined by golden section
-        to 1e-10 in slip."""
+    def peak(self, v: float, theta: float, max_slip: float = 1.0) -> tuple[float, float]:
+        """``(slip, mu)`` of the maximum of the steady-state curve over slip in
+        ``[0, max_slip]`` at speed ``v`` [m/s] and road ``theta``: a 2001-point grid
+        refined by golden section to 1e-10 in slip. ``max_slip`` in (0, 1] (1: the whole
+        curve; an ABS's ``lock_slip``: the best it may use without locking)."""
         v = float(check_speed(v))
         theta = float(check_theta(theta))
-        grid = np.linspace(0.0, 1.0, _PEAK_GRID)
+        max_slip = float(_as_float_array("max_slip", max_slip))
+        if not 0.0 < max_slip <= 1.0:
+            raise ValueError(f"max_slip must be in (0, 1], got {max_slip!r}")
+        grid = np.linspace(0.0, max_slip, _PEAK_GRID)
         mu = self.mu_steady(grid, v, theta)
         i = int(np.argmax(mu))
         if i == _PEAK_GRID - 1:
-            return 1.0, float(mu[i])
+            return max_slip, float(mu[i])
         lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, _PEAK_GRID - 1)]
         ratio = (math.sqrt(5.0) - 1.0) / 2.0
         a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
