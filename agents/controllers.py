@@ -16,8 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from envs.params import VehicleParams
-
-OBS_WHEEL, OBS_MU_HAT, OBS_V_HAT, OBS_SLIP_HAT, OBS_PRESSURE = range(5)
+from envs.readout import OBS_MU_HAT, OBS_SLIP_HAT, OBS_WHEEL
 
 
 def _env_config(env) -> dict:

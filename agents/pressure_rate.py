@@ -28,7 +28,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-OBS_PRESSURE = 4
+from envs.readout import OBS_PRESSURE
 
 
 def check_max_step(max_step: float) -> float:

@@ -21,7 +21,7 @@ from envs import MAX_EPISODE_STEPS
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
 from envs.params import check_count, check_num_threads
-from envs.readout import I_V, OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
+from envs.readout import I_V, OBS_HIGH, OBS_LOW
 
 
 class BrakingVecEnv(VecEnv):
@@ -42,7 +42,6 @@ class BrakingVecEnv(VecEnv):
         self._batch = BrakingBatch(self.config, num_envs, num_threads)
         self.max_episode_steps = max_episode_steps
         self.full_info = full_info
-        self.observation_names = OBSERVATION_NAMES
         self._rngs: list = [None] * num_envs
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
         self._actions = None  # set by step_async
@@ -122,6 +121,11 @@ class BrakingVecEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
+
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """The observation's entry names under the current config's ``observation`` mode."""
+        return self._batch.observation_names
 
     @property
     def simulator(self):

@@ -210,6 +210,12 @@ class BrakingBatch:
         )
 
     # -- read-outs ---------------------------------------------------------------
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """The names of the observation's entries: the estimates', or the truth's when
+        the config's ``observation`` is ``"truth"``."""
+        return readout.OBSERVATION_MODES[self.config["observation"]]
+
     def observations(self) -> np.ndarray:
         """float32 array (n, 5) in ``OBSERVATION_NAMES`` order, clipped to the bounds."""
         return self.observation_values.copy()

@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from .batch import BrakingBatch
 from .config import resolve_config
-from .readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
+from .readout import OBS_HIGH, OBS_LOW
 
 
 def _action_value(action) -> float:
@@ -66,7 +66,10 @@ class QuarterCarBrakingEnv(gym.Env):
     | 3     | slip_hat    | estimated slip ``(v_hat - r*omega_m)/v_hat``        | -    | [-1, 1]  |
     | 4     | pressure    | applied pressure ``/ p_max``                        | -    | [0, 1]   |
 
-    Nothing the car could not know is in it: no true speed, friction or theta.
+    Nothing the car could not know is in it: no true speed, friction or theta. For
+    ablations, ``observation="truth"`` puts the true ``mu``, ``v/v_scale`` and ``slip`` in
+    slots 1 to 3 instead (names ``("wheel_speed", "mu", "v", "slip", "pressure")``), so
+    that the cost of estimation in closed loop can be measured.
 
     ## Rewards
     ``reward = reward_distance_weight * distance + reward_lock_weight * lock
@@ -118,6 +121,7 @@ class QuarterCarBrakingEnv(gym.Env):
     | lock_slip | 0.5 | slip above which the wheel counts as locked |
     | reward_*_weight | 1, 1, 0, 0 | distance, lock, pressure_rate, energy weights |
     | v_scale | 40.0 | [m/s] speed scale of the observation |
+    | observation | "estimates" | "estimates" or "truth" (true mu, v, slip in their slots) |
 
     The resolved config is ``env.unwrapped.config``. Invalid values raise ``ValueError``
     naming the key, the value and what is allowed. The native vector env
@@ -141,7 +145,6 @@ class QuarterCarBrakingEnv(gym.Env):
         self._base_config = resolve_config(config)
         self.config = self._base_config
         self._batch = BrakingBatch(self.config, 1)
-        self.observation_names = OBSERVATION_NAMES
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
         self._renderer = None
@@ -181,6 +184,11 @@ class QuarterCarBrakingEnv(gym.Env):
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
+
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """The observation's entry names under the current config's ``observation`` mode."""
+        return self._batch.observation_names
 
     @property
     def simulator(self):

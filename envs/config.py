@@ -12,6 +12,7 @@ from observer.params import OBSERVER_FIELDS, ObserverParams
 
 from .friction.base import FrictionModel
 from .friction.registry import FRICTION_MODELS, resolve_friction_model
+from .readout import OBSERVATION_MODES
 from .road import parse_theta
 from .simulator import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT, DEFAULT_V_STOP
 
@@ -39,6 +40,7 @@ def default_config() -> dict[str, Any]:
         "reward_pressure_rate_weight": 0.0,  # weight of -|change of pressure|/p_max
         "reward_energy_weight": 0.0,  # weight of (v_prev^2 - v^2)/v0^2 (shaping, sums to ~1)
         "v_scale": 40.0,  # [m/s] speed scale of the observation
+        "observation": "estimates",  # or "truth": the true mu, v, slip in the same slots
     }
 
 
@@ -140,5 +142,10 @@ def resolve_config(overrides: dict | None = None, base: dict | None = None) -> d
     else:
         raise TypeError(f"config key 'observer' must be a dict or ObserverParams, got {observer!r}")
     config["observer"] = observer
+    if config["observation"] not in OBSERVATION_MODES:
+        raise ValueError(
+            f"config key 'observation' must be one of {list(OBSERVATION_MODES)}, got "
+            f"{config['observation']!r}"
+        )
     return config
 

@@ -25,6 +25,10 @@ from . import core
 from .simulator import model_binding
 
 OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
+# ``observation="truth"`` (an ablation): the true mu, v and slip in the estimates' slots.
+TRUTH_OBSERVATION_NAMES = ("wheel_speed", "mu", "v", "slip", "pressure")
+OBSERVATION_MODES = {"estimates": OBSERVATION_NAMES, "truth": TRUTH_OBSERVATION_NAMES}
+OBS_WHEEL, OBS_MU_HAT, OBS_V_HAT, OBS_SLIP_HAT, OBS_PRESSURE = range(5)  # the slots
 OBS_LOW = np.array([0.0, -3.0, -1.0, -1.0, 0.0], dtype=np.float32)
 OBS_HIGH = np.array([2.0, 3.0, 2.0, 1.0, 1.0], dtype=np.float32)
 INFO_KEYS = (
@@ -42,20 +46,23 @@ N_INFO = I_REWARD + 1
 
 RC_FIELDS = (
     "p_max", "control_dt", "lock_slip", "reward_distance_weight", "reward_lock_weight",
-    "reward_pressure_rate_weight", "reward_energy_weight", "v_scale", "r",
+    "reward_pressure_rate_weight", "reward_energy_weight", "v_scale", "r", "truth",
 )
 RC_P_MAX, RC_CONTROL_DT, RC_LOCK_SLIP, RC_W_DISTANCE, RC_W_LOCK, RC_W_RATE, RC_W_ENERGY = (
     range(7)
 )
-RC_V_SCALE, RC_R = 7, 8
+RC_V_SCALE, RC_R, RC_TRUTH = 7, 8, 9
 
 # Rows of the ``prev[3, N]`` scratch: the state a period starts from.
 P_V, P_X, P_PB = range(3)
 
 
 def episode_constants(config: dict, r: float) -> np.ndarray:
-    """``rc`` from a resolved config and the wheel radius ``r`` [m]."""
-    return np.array([r if k == "r" else config[k] for k in RC_FIELDS], dtype=np.float64)
+    """``rc`` from a resolved config and the wheel radius ``r`` [m] (``truth``: 1 when
+    the observation holds the truth instead of the estimates)."""
+    extra = {"r": r, "truth": float(config["observation"] == "truth")}
+    return np.array([extra[k] if k in extra else config[k] for k in RC_FIELDS],
+                    dtype=np.float64)
 
 
 @nb.njit(cache=True, inline="always")
@@ -72,7 +79,10 @@ def read_state(plant, obs, theta, rc, info, observation, i):
 
         slip     = (v - r*omega)/v
         slip_hat = (v_hat' - r*omega_measured)/v_hat',  v_hat' = max(v_hat, 1e-3 m/s)
-    """
+
+    The observation holds ``mu_hat``, ``v_hat`` and ``slip_hat``, or with ``rc[RC_TRUTH]``
+    the true ``mu``, ``v`` and ``slip`` in the same slots (the wheel speed stays the
+    measured one)."""
     r = rc[RC_R]
     v = plant[i, core.V]
     omega = plant[i, core.OMEGA]
@@ -99,11 +109,15 @@ def read_state(plant, obs, theta, rc, info, observation, i):
     info[I_PRESSURE, i] = pb
     info[I_LOCKED, i] = 1.0 if locked else 0.0
     scale = rc[RC_V_SCALE]
-    observation[i, 0] = _clip(r * omega_m / scale, OBS_LOW[0], OBS_HIGH[0])
-    observation[i, 1] = _clip(obs[i, MU_HAT], OBS_LOW[1], OBS_HIGH[1])
-    observation[i, 2] = _clip(v_hat / scale, OBS_LOW[2], OBS_HIGH[2])
-    observation[i, 3] = _clip(slip_hat, OBS_LOW[3], OBS_HIGH[3])
-    observation[i, 4] = _clip(pb / rc[RC_P_MAX], OBS_LOW[4], OBS_HIGH[4])
+    truth = rc[RC_TRUTH] > 0.5
+    mu_o = plant[i, core.MU] if truth else obs[i, MU_HAT]
+    v_o = v if truth else v_hat
+    slip_o = slip if truth else slip_hat
+    observation[i, OBS_WHEEL] = _clip(r * omega_m / scale, OBS_LOW[0], OBS_HIGH[0])
+    observation[i, OBS_MU_HAT] = _clip(mu_o, OBS_LOW[1], OBS_HIGH[1])
+    observation[i, OBS_V_HAT] = _clip(v_o / scale, OBS_LOW[2], OBS_HIGH[2])
+    observation[i, OBS_SLIP_HAT] = _clip(slip_o, OBS_LOW[3], OBS_HIGH[3])
+    observation[i, OBS_PRESSURE] = _clip(pb / rc[RC_P_MAX], OBS_LOW[4], OBS_HIGH[4])
     return locked
 
 

@@ -13,7 +13,7 @@ from . import readout
 from .batch import BrakingBatch
 from .config import resolve_config
 from .params import check_count, check_num_threads
-from .readout import OBS_HIGH, OBS_LOW, OBSERVATION_NAMES
+from .readout import OBS_HIGH, OBS_LOW
 
 _NO_CARS = np.zeros(0, dtype=np.int64)
 
@@ -98,7 +98,6 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self._base_config = resolve_config(config)
         self.config = self._base_config
         self._batch = BrakingBatch(self.config, self.num_envs, check_num_threads(num_threads))
-        self.observation_names = OBSERVATION_NAMES
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -142,6 +141,11 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
             self._autoreset, rewards, terminated, truncated,
         )
         return batch.observations(), rewards, terminated, truncated, self._with_masks(batch.infos())
+
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """The observation's entry names under the current config's ``observation`` mode."""
+        return self._batch.observation_names
 
     @property
     def simulator(self):
