@@ -130,6 +130,70 @@ class SlipTrackingOracle(SlipTracking):
         return slip
 
 
+class PeakTrackingOracle(SlipTracking):
+    """The bound of slip control: :class:`SlipTracking` of the true slip to the exact
+    constrained-optimal slip of the current model, speed and road, all read from the env
+    it was made with (never from the observation)::
+
+        target(v, theta) = argmax of mu_steady(s, v, theta) over s in [s_min, s_max],
+        s_min = 0.02,  s_max = lock_slip - slip_margin
+
+    (the ABS ideal's slip, MODEL.md 8, kept ``slip_margin`` below the lock threshold so
+    that tracking it does not count as locked). The argmax is taken on a 2001-point slip
+    grid at 241 speeds from 0 to 60 m/s per model and theta met (cached), and interpolated in
+    speed. The tracked target follows it by at most ``target_rate`` [1/s] per second,
+    from ``min(best, START)`` at the episode's start (``START`` = 0.2, the slip-tracking
+    baseline's target), so that the PI does not overshoot into lock-up on a jump of its
+    target."""
+
+    S_MIN = 0.02
+    START = 0.2  # [-] the first target at most: the slip-tracking baseline's
+    _SLIPS = 2001
+    _SPEEDS = np.linspace(0.0, 60.0, 241)
+
+    def __init__(self, env, slip_margin: float = 0.05, target_rate: float = 2.0,
+                 kp: float = 4000.0, ki: float = 40000.0) -> None:
+        lock_slip = _env_config(env)["lock_slip"]
+        if not np.isfinite(slip_margin) or not 0 <= slip_margin < lock_slip - self.S_MIN:
+            raise ValueError(
+                f"PeakTrackingOracle.slip_margin must be in [0, lock_slip - {self.S_MIN}), "
+                f"got {slip_margin!r}"
+            )
+        super().__init__(env, target_slip=lock_slip - slip_margin, kp=kp, ki=ki)
+        if not np.isfinite(target_rate) or target_rate <= 0:
+            raise ValueError(f"PeakTrackingOracle.target_rate must be > 0, got {target_rate!r}")
+        self.s_max = lock_slip - slip_margin
+        self.target_rate = float(target_rate)
+        self._targets: dict[tuple, np.ndarray] = {}  # (model, theta): best slip per speed
+
+    def slip(self, obs):
+        return SlipTrackingOracle.slip(self, obs)
+
+    def best_slip(self, model, v: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """The target slip of every car at speeds ``v`` [m/s] on roads ``theta``."""
+        out = np.empty(v.shape[0])
+        for t in np.unique(theta):
+            key = (model, float(t))
+            if key not in self._targets:
+                slips = np.linspace(self.S_MIN, self.s_max, self._SLIPS)
+                mu = model.mu_steady(slips[None, :], self._SPEEDS[:, None], float(t))
+                self._targets[key] = slips[np.argmax(mu, axis=1)]
+            rows = theta == t
+            out[rows] = np.interp(v[rows], self._SPEEDS, self._targets[key])
+        return out
+
+    def pressure(self, obs):
+        sim = _simulator(self.env)
+        target = self._rows("target", obs.shape[0], np.nan)
+        fresh = np.isnan(target)
+        best = self.best_slip(sim.model, sim.v, sim.theta)
+        target[fresh] = np.minimum(best[fresh], self.START)
+        step = self.target_rate * self.dt
+        target += np.clip(best - target, -step, step)
+        self.target_slip = target
+        return super().pressure(obs)
+
+
 class RuleBasedABS(Controller):
     """A production-style ABS cycle on wheel deceleration and slip thresholds.
 
@@ -192,12 +256,14 @@ CONTROLLERS = {
     "slip_tracking_oracle": SlipTrackingOracle,
     "full_pressure": FullPressure,
     "rule_based": RuleBasedABS,
+    "peak_tracking_oracle": PeakTrackingOracle,
 }
 
 
 def make_controller(name: str, env, **params) -> Controller:
     """A controller by name (``slip_tracking``, ``slip_tracking_oracle``,
-    ``full_pressure``, ``rule_based``) for ``env`` (single, vector or SB3 adapter)."""
+    ``full_pressure``, ``rule_based``, ``peak_tracking_oracle``) for ``env`` (single,
+    vector or SB3 adapter)."""
     try:
         cls = CONTROLLERS[name]
     except KeyError:

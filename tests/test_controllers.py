@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import VecMonitor
 from agents import make_sb3_vec_env
 from agents.controllers import CONTROLLERS, make_controller
 from envs import ENV_ID
+from envs.friction import make_friction_model
 from train.evaluate import run_episode
 from train.scenarios import Scenario, ideal_distance, locked_ideal_distance
 
@@ -17,7 +18,7 @@ from train.scenarios import Scenario, ideal_distance, locked_ideal_distance
 def test_names_and_errors():
     env = gym.make(ENV_ID)
     assert set(CONTROLLERS) == {"slip_tracking", "slip_tracking_oracle", "full_pressure",
-                                "rule_based"}
+                                "rule_based", "peak_tracking_oracle"}
     with pytest.raises(ValueError, match="unknown controller 'pid'"):
         make_controller("pid", env)
     with pytest.raises(ValueError, match="target_slip out of range"):
@@ -135,3 +136,29 @@ def test_abs_ideal_against_the_locked_ideal_model_md_values():
     assert ideal_distance(pb) == locked_ideal_distance(pb)
     with pytest.raises(ValueError, match="max_slip must be in"):
         ideal_distance(pb, max_slip=0.0)
+
+
+def test_peak_tracking_oracle_targets_the_constrained_optimal_slip():
+    """MODEL.md 3.3: the parameter-based peak is at slip 0.2125 for every speed; 3.2: the
+    pseudo-static one at 0.2093 at 20 m/s on theta 1; dynamic LuGre rises with slip at
+    20 m/s, so its best slip is the upper bound lock_slip - slip_margin = 0.45."""
+    env = gym.make("QuarterCarBraking-v0")
+    oracle = make_controller("peak_tracking_oracle", env)
+    v = np.array([5.0, 20.0, 40.0])
+    pb = oracle.best_slip(make_friction_model("parameter_based"), v, np.ones(3))
+    np.testing.assert_allclose(pb, 0.2125, atol=3e-4)
+    ps = oracle.best_slip(make_friction_model("lugre_pseudo_static"), v[1:2], np.ones(1))
+    assert ps[0] == pytest.approx(0.2093, abs=3e-4)
+    dyn = oracle.best_slip(make_friction_model("lugre_dynamic"), v[1:2], np.ones(1))
+    assert dyn[0] == pytest.approx(0.45)
+    with pytest.raises(ValueError, match="slip_margin"):
+        make_controller("peak_tracking_oracle", env, slip_margin=0.49)
+
+
+@pytest.mark.parametrize("model, theta", [("lugre_dynamic", 2.5), ("lugre_pseudo_static", 4.0)])
+def test_peak_tracking_oracle_stops_shorter_than_slip_tracking(model, theta):
+    scenario = Scenario("t", model, theta, 30.0)
+    oracle, _ = run_episode("peak_tracking_oracle", scenario, seed=0)
+    fixed, _ = run_episode("slip_tracking", scenario, seed=0)
+    assert oracle["terminated"] and oracle["stopping_distance_m"] < fixed["stopping_distance_m"]
+    assert oracle["distance_ratio"] < 1.05
