@@ -194,6 +194,94 @@ class PeakTrackingOracle(SlipTracking):
         return super().pressure(obs)
 
 
+class PeakSeeking(SlipTracking):
+    """Adaptive slip control on the observation alone: it estimates the local slope of the
+    friction curve from the observer and moves its slip target up the curve, to the peak.
+
+    Per car and control period, from the one-period changes ``ds`` of ``slip_hat`` and
+    ``dmu`` of ``mu_hat``, both low-pass filtered alike (time constant ``filter_tau``
+    [s], against wheel-speed noise), recursive least squares with forgetting ``forgetting`` fits
+    ``dmu = b*ds + c``: ``b`` is the curve's slope, ``c`` the drift of ``mu`` at a fixed
+    slip (the curve moves as the car slows). With ``x = (ds, 1)``::
+
+        K = P x/(forgetting + x'P x),  (b, c) += K (dmu - b ds - c),
+        P = (P - K x'P)/forgetting,     P(0) = p0*I, b(0) = c(0) = 0
+
+    The target climbs the estimated slope, ``target += gain*dt*clip(b/slope_scale, -1,
+    1)``, within ``[s_min, lock_slip - slip_margin]``, from ``start``; the PI of
+    :class:`SlipTracking` tracks ``target`` plus a square-wave dither of amplitude
+    ``dither`` and period ``dither_period`` [s], which keeps the slope observable where
+    the slip would otherwise stand still.
+
+    Defaults (chosen on single stops of the three seed models and four Burckhardt surfaces
+    from 30 m/s): start 0.15, gain 1 /s, slope_scale 1, forgetting 0.85 (a memory of
+    about 7 periods), dither 0.015 over 0.1 s, s_min 0.02, slip_margin 0.05."""
+
+    def __init__(self, env, start: float = 0.15, gain: float = 1.0, slope_scale: float = 1.0,
+                 forgetting: float = 0.85, dither: float = 0.015, dither_period: float = 0.1,
+                 s_min: float = 0.02, slip_margin: float = 0.05, p0: float = 100.0,
+                 filter_tau: float = 0.02, kp: float = 4000.0, ki: float = 40000.0) -> None:
+        lock_slip = _env_config(env)["lock_slip"]
+        s_max = lock_slip - slip_margin
+        checks = (("start", start, s_min <= start <= s_max), ("gain", gain, gain > 0),
+                  ("slope_scale", slope_scale, slope_scale > 0),
+                  ("forgetting", forgetting, 0 < forgetting <= 1),
+                  ("dither", dither, 0 <= dither < s_min),
+                  ("dither_period", dither_period, dither_period > 0),
+                  ("s_min", s_min, 0 < s_min < s_max), ("p0", p0, p0 > 0),
+                  ("filter_tau", filter_tau, filter_tau >= 0))
+        for name, value, ok in checks:
+            if not (np.isfinite(value) and ok):
+                raise ValueError(f"PeakSeeking.{name} out of range, got {value!r}")
+        super().__init__(env, target_slip=start, kp=kp, ki=ki)
+        self.start, self.gain, self.slope_scale = float(start), float(gain), float(slope_scale)
+        self.forgetting, self.p0 = float(forgetting), float(p0)
+        self.dither = float(dither)
+        self.half_period = max(int(round(0.5 * dither_period / self.dt)), 1)  # [periods]
+        self.s_min, self.s_max = float(s_min), float(s_max)
+        self.filter_gain = 1.0 if filter_tau == 0 else 1.0 - np.exp(-self.dt / filter_tau)
+        tau_mu = _env_config(env)["observer"].tau_mu
+        self.mu_lag = 1.0 if tau_mu == 0 else 1.0 - np.exp(-self.dt / tau_mu)
+
+    def pressure(self, obs):
+        n = obs.shape[0]
+        rows = {k: self._rows(k, n, np.nan) for k in (
+            "target", "b", "c", "p11", "p12", "p22", "last_slip", "last_mu", "count")}
+        fresh = np.isnan(rows["target"])
+        raw_slip, raw_mu = obs[:, OBS_SLIP_HAT].astype(np.float64), obs[:, OBS_MU_HAT]
+        if self.mu_lag < 1.0:  # give the slip the lag of the observer's mu_hat filter
+            lagged = self._rows("lagged_slip", n, np.nan)
+            lagged[fresh | np.isnan(lagged)] = raw_slip[fresh | np.isnan(lagged)]
+            lagged += self.mu_lag * (raw_slip - lagged)
+            raw_slip = lagged.copy()
+        last_slip = np.where(fresh, raw_slip, rows["last_slip"])
+        last_mu = np.where(fresh, raw_mu, rows["last_mu"])
+        slip = last_slip + self.filter_gain * (raw_slip - last_slip)
+        mu = last_mu + self.filter_gain * (raw_mu - last_mu)
+        for key, value in (("target", self.start), ("b", 0.0), ("c", 0.0), ("p11", self.p0),
+                           ("p12", 0.0), ("p22", self.p0), ("count", 0.0)):
+            rows[key][fresh] = value
+        ds, dmu = slip - last_slip, mu - last_mu
+        p11, p12, p22, b, c = (rows[k] for k in ("p11", "p12", "p22", "b", "c"))
+        px1, px2 = p11 * ds + p12, p12 * ds + p22  # P x
+        denom = self.forgetting + ds * px1 + px2
+        k1, k2 = px1 / denom, px2 / denom
+        err = dmu - b * ds - c
+        b += k1 * err
+        c += k2 * err
+        p11[:] = (p11 - k1 * px1) / self.forgetting
+        p12[:] = (p12 - k1 * px2) / self.forgetting
+        p22[:] = (p22 - k2 * px2) / self.forgetting
+        target = rows["target"]
+        step = self.gain * self.dt * np.clip(b / self.slope_scale, -1.0, 1.0)
+        target[:] = np.clip(target + step, self.s_min, self.s_max)
+        rows["last_slip"][:], rows["last_mu"][:] = slip, mu
+        phase = (rows["count"] // self.half_period) % 2
+        rows["count"] += 1.0
+        self.target_slip = target + self.dither * np.where(phase == 0, 1.0, -1.0)
+        return super().pressure(obs)
+
+
 class RuleBasedABS(Controller):
     """A production-style ABS cycle on wheel deceleration and slip thresholds.
 
@@ -257,6 +345,7 @@ CONTROLLERS = {
     "full_pressure": FullPressure,
     "rule_based": RuleBasedABS,
     "peak_tracking_oracle": PeakTrackingOracle,
+    "peak_seeking": PeakSeeking,
 }
 
 

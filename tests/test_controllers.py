@@ -10,7 +10,7 @@ from stable_baselines3.common.vec_env import VecMonitor
 from agents import make_sb3_vec_env
 from agents.controllers import CONTROLLERS, make_controller
 from envs import ENV_ID
-from envs.friction import make_friction_model
+from envs.friction import Burckhardt, make_friction_model
 from train.evaluate import run_episode
 from train.scenarios import Scenario, ideal_distance, locked_ideal_distance
 
@@ -18,7 +18,7 @@ from train.scenarios import Scenario, ideal_distance, locked_ideal_distance
 def test_names_and_errors():
     env = gym.make(ENV_ID)
     assert set(CONTROLLERS) == {"slip_tracking", "slip_tracking_oracle", "full_pressure",
-                                "rule_based", "peak_tracking_oracle"}
+                                "rule_based", "peak_tracking_oracle", "peak_seeking"}
     with pytest.raises(ValueError, match="unknown controller 'pid'"):
         make_controller("pid", env)
     with pytest.raises(ValueError, match="target_slip out of range"):
@@ -162,3 +162,26 @@ def test_peak_tracking_oracle_stops_shorter_than_slip_tracking(model, theta):
     fixed, _ = run_episode("slip_tracking", scenario, seed=0)
     assert oracle["terminated"] and oracle["stopping_distance_m"] < fixed["stopping_distance_m"]
     assert oracle["distance_ratio"] < 1.05
+
+
+@pytest.mark.parametrize("coefficients, fraction", [
+    ((1.3713, 6.4565, 0.6691), 0.92),  # dry cobblestone: peak at slip 0.40 (MODEL.md 9)
+    ((0.1946, 94.129, 0.0646), 0.99),  # snow: peak at slip 0.06
+])
+def test_peak_seeking_finds_a_peak_far_from_the_fixed_target(coefficients, fraction):
+    """On Burckhardt surfaces whose peak lies far from slip 0.2, the adaptive controller
+    stops shorter than fixed-target slip tracking (14 % off the ideal on dry cobblestone)."""
+    c1, c2, c3 = coefficients
+    env = gym.make(ENV_ID, friction_model=Burckhardt(c1=c1, c2=c2, c3=c3), theta=1.0, v0=30.0)
+    distance = {}
+    for name in ("slip_tracking", "peak_seeking"):
+        ctl = make_controller(name, env)
+        obs, info = env.reset(seed=0)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(ctl.predict(obs)[0])
+            done = terminated or truncated
+        distance[name] = info["distance"]
+    assert distance["peak_seeking"] < fraction * distance["slip_tracking"]
+    with pytest.raises(ValueError, match="PeakSeeking.forgetting out of range"):
+        make_controller("peak_seeking", env, forgetting=1.5)
