@@ -1,4 +1,4 @@
-"""``python -m train {demo,evaluate,train,paper} ...``: the project's experiment commands."""
+"""``python -m train {demo,evaluate,train,sweep,paper} ...``: the project's experiment commands."""
 
 from __future__ import annotations
 
@@ -34,6 +34,24 @@ def main(argv=None) -> int:
     tr.add_argument("--eval-freq", type=int, default=100_000)
     tr.add_argument("--torch-threads", type=int, default=1,
                     help="torch CPU threads (default 1: fastest here, and reproducible)")
+    sw = sub.add_parser("sweep", help="a sweep of trainings on Ray Tune (seeds, algorithms, "
+                        "held-out models, env kwargs, hyperparameters)")
+    sw.add_argument("--config", type=Path,
+                    help="sweep YAML (train/sweeps/*.yml); optional with --resume")
+    sw.add_argument("--out", type=Path, required=True, help="sweep folder: every file goes here")
+    sw.add_argument("--address", help="join this Ray cluster (HOST:PORT or auto) instead of "
+                    "starting Ray inside the command")
+    sw.add_argument("--cpus-per-trial", type=int, default=1,
+                    help="CPUs reserved per trial, also its torch threads (default 1)")
+    sw.add_argument("--max-concurrent", type=int,
+                    help="trials at once (default: as many as the CPUs allow)")
+    sw.add_argument("--max-failures", type=int, default=1,
+                    help="retries of a crashed trial, from its newest checkpoint (default 1)")
+    sw.add_argument("--resume", action="store_true",
+                    help="continue the sweep in --out (with its first --max-concurrent and "
+                    "--max-failures); finished trials are not run again")
+    sw.add_argument("--verbose", action="store_true",
+                    help="show Ray's own status tables and log messages too")
     de = sub.add_parser("demo", help="train a small PPO policy and compare it with the "
                         "baselines (the main job)")
     de.add_argument("--timesteps", type=int, default=400_000)
@@ -57,6 +75,16 @@ def main(argv=None) -> int:
             from .paper import reproduce
 
             reproduce(args.out, quick=args.quick, seed=args.seed)
+        elif args.command == "sweep":
+            from .sweep import sweep
+
+            records = sweep(args.config, args.out, address=args.address,
+                            cpus_per_trial=args.cpus_per_trial,
+                            max_concurrent=args.max_concurrent,
+                            max_failures=args.max_failures, resume=args.resume,
+                            verbose=args.verbose)
+            if any(r["status"] != "finished" for r in records):
+                return 1
         elif args.command == "evaluate":
             from .evaluate import evaluate
 

@@ -2,6 +2,11 @@
 
     python -m train.study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study
         [--checkpoint final] [--suite standard] [--baselines slip_tracking ...]
+    python -m train.study --sweep runs/sweep [--sweep-config c0] --out runs/study
+
+``--sweep`` takes the run folders of a sweep's finished trials (``python -m train sweep``;
+:func:`train.sweep_report.sweep_runs`) of one configuration: ``--sweep-config``, or the
+only one the sweep has.
 
 Evaluates each run's model (``final_model.zip`` by default: no selection on any
 evaluation) and the baselines with :func:`train.evaluate.evaluate` into ``OUT`` (its
@@ -20,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .evaluate import evaluate, unique_labels
+from .sweep_report import sweep_runs
 
 CHECKPOINTS = {"final": "final_model.zip", "best": "best/best_model.zip"}
 BASELINES = ("slip_tracking", "rule_based", "full_pressure")
@@ -86,14 +92,21 @@ def study(runs: list[Path], out: Path, checkpoint: str = "final", suite: str = "
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m train.study")
-    parser.add_argument("--runs", nargs="+", type=Path, required=True)
+    runs = parser.add_mutually_exclusive_group(required=True)
+    runs.add_argument("--runs", nargs="+", type=Path, help="training run folders")
+    runs.add_argument("--sweep", type=Path, help="a sweep folder (python -m train sweep)")
+    parser.add_argument("--sweep-config",
+                        help="the sweep's configuration to study (c0, ...; default: its only one)")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--checkpoint", default="final", choices=sorted(CHECKPOINTS))
     parser.add_argument("--suite", default="standard")
     parser.add_argument("--baselines", nargs="*", default=list(BASELINES))
     args = parser.parse_args(argv)
+    if args.sweep_config is not None and args.sweep is None:
+        parser.error("--sweep-config needs --sweep")
     try:
-        study(args.runs, args.out, args.checkpoint, args.suite, args.baselines)
+        runs = args.runs or sweep_runs(args.sweep, args.sweep_config)
+        study(runs, args.out, args.checkpoint, args.suite, args.baselines)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
