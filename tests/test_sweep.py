@@ -239,15 +239,15 @@ def _free_port() -> int:
 
 
 def test_sweep_joins_a_ray_head_started_here(tmp_path):
-    ray = shutil.which("ray") or str(Path(sys.executable).with_name("ray"))
     token, port = secrets.token_hex(32), _free_port()
     temp = tempfile.mkdtemp(prefix="rayh-")  # short: Ray's socket paths
     home = tmp_path / "home"
     home.mkdir()
     head = subprocess.Popen(
-        [ray, "start", "--head", "--block", "--node-ip-address=127.0.0.1", f"--port={port}",
-         "--num-cpus=2", f"--temp-dir={temp}", "--include-dashboard=false",
-         "--disable-usage-stats"],
+        # Ray's command line on this interpreter: the head's workers run the tested code
+        [sys.executable, "-m", "ray.scripts.scripts", "start", "--head", "--block",
+         "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2", f"--temp-dir={temp}",
+         "--include-dashboard=false", "--disable-usage-stats"],
         env=_env(home, token), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
         start_new_session=True, cwd=tempfile.gettempdir())
     try:
