@@ -5,7 +5,8 @@
 ``S + i`` (SAME_STEP autoreset: a finished episode's last observation goes to
 ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]`` flags the time limit,
 and the returned observation is the new episode's first), but steps all cars in one
-compiled call.
+compiled call. With ``render_mode="rgb_array"`` it renders car 0 (or a grid of the first
+``render_cars``) for SB3's ``VecVideoRecorder``.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from envs.batch import BrakingBatch
 from envs.config import resolve_config
 from envs.params import check_count, check_num_threads
 from envs.readout import I_V, OBS_HIGH, OBS_LOW
+from envs.render import Renderer, render_metadata
 
 
 class BrakingVecEnv(VecEnv):
@@ -30,13 +32,22 @@ class BrakingVecEnv(VecEnv):
     Reset options (``set_options({...})`` before ``reset()``, the same for every sub-env)
     override the config for every car from that reset on, autoresets included, until the
     next ``reset()`` (without options: the construction config). So all cars share one
-    config at any time and an autoreset never changes a car that is mid-episode."""
+    config at any time and an autoreset never changes a car that is mid-episode.
+
+    ``render_mode="rgb_array"``: ``render()`` gives the single env's frame of car 0, or
+    the frames of the first ``render_cars`` cars in a grid (:func:`envs.render.tile`);
+    ``get_images()`` every car's frame; ``metadata["render_fps"]`` is ``1/control_dt``.
+    As in ``DummyVecEnv``, a car that finished at a step shows its new episode."""
 
     def __init__(self, num_envs: int, max_episode_steps: int | None = MAX_EPISODE_STEPS,
-                 full_info: bool = True, num_threads: int = 1, **config) -> None:
+                 full_info: bool = True, num_threads: int = 1, render_mode: str | None = None,
+                 render_cars: int = 1, **config) -> None:
         num_envs = check_count("num_envs", num_envs)
         num_threads = check_num_threads(num_threads)
-        self.render_mode = None
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.render_cars = check_count("render_cars", render_cars)
         self._base_config = resolve_config(config)
         self.config = self._base_config
         self._batch = BrakingBatch(self.config, num_envs, num_threads)
@@ -50,6 +61,8 @@ class BrakingVecEnv(VecEnv):
             spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32),
             spaces.Box(-1.0, 1.0, (1,), np.float32),
         )
+        self.metadata = render_metadata(self.metadata, self.config)
+        self._renderer = Renderer(self.config, num_envs) if render_mode else None
 
     # -- VecEnv API --------------------------------------------------------------
     def reset(self):
@@ -67,6 +80,10 @@ class BrakingVecEnv(VecEnv):
         self.reset_infos = [self._info(i) for i in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
+        if self._renderer is not None:
+            self.metadata = render_metadata(self.metadata, self.config)
+            self._renderer.reconfigure(self.config)
+            self._renderer.record(self._batch.info_values)
         return self._batch.observations()
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -99,7 +116,23 @@ class BrakingVecEnv(VecEnv):
                 self._elapsed[i] = 0
                 self.reset_infos[i] = self._info(int(i))
             obs[done_idx] = batch.observations()[done_idx]
+        if self._renderer is not None:
+            self._renderer.restart(done_idx)
+            self._renderer.record(batch.info_values)
         return obs, rewards, dones, infos
+
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """Car 0's frame, or the first ``render_cars`` cars' in a grid (``rgb_array``);
+        other modes as SB3's ``VecEnv.render``."""
+        if self._renderer is not None and (mode or self.render_mode) == "rgb_array":
+            return self._renderer.grid(self.render_cars)
+        return super().render(mode)
+
+    def get_images(self) -> list[np.ndarray | None]:
+        """Every car's frame (``None`` for each without ``render_mode``)."""
+        if self._renderer is None:
+            return [None] * self.num_envs
+        return [self._renderer.frame(i) for i in range(self.num_envs)]
 
     def _info(self, i: int) -> dict:
         return self._batch.info(i) if self.full_info else {}
@@ -134,6 +167,7 @@ class BrakingVecEnv(VecEnv):
 
 def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, full_info: bool = True,
                      max_episode_steps: int | None = MAX_EPISODE_STEPS, num_threads: int = 1,
+                     render_mode: str | None = None, render_cars: int = 1,
                      **config) -> BrakingVecEnv:
     """An SB3 ``VecEnv`` of ``num_envs`` braking cars under one config (the keys of
     :func:`envs.config.default_config`); car ``i`` seeded ``seed + i``.
@@ -144,9 +178,13 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, full_info: bool
 
     ``num_threads``: how many of numba's threads step the cars (contiguous groups of
     cars, one per thread; the results are the same to the bit). 1 by default, which
-    leaves the other cores to the learner (PyTorch)."""
+    leaves the other cores to the learner (PyTorch).
+
+    ``render_mode="rgb_array"``, ``render_cars``: frames for SB3's ``VecVideoRecorder``
+    (:class:`BrakingVecEnv`)."""
     env = BrakingVecEnv(num_envs, max_episode_steps=max_episode_steps, full_info=full_info,
-                        num_threads=num_threads, **config)
+                        num_threads=num_threads, render_mode=render_mode,
+                        render_cars=render_cars, **config)
     if seed is not None:
         env.seed(seed)
     return env

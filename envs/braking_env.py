@@ -10,8 +10,9 @@ import numpy as np
 from gymnasium import spaces
 
 from .batch import BrakingBatch
-from .config import resolve_config
+from .config import default_config, resolve_config
 from .readout import OBS_HIGH, OBS_LOW
+from .render import HUMAN_FPS, Renderer, frame_skip, render_metadata
 
 
 def _action_value(action) -> float:
@@ -128,12 +129,22 @@ class QuarterCarBrakingEnv(gym.Env):
     (``gymnasium.make_vec``) takes the same keys, and ``num_threads`` (default 1) to step
     its cars on several of numba's threads (:class:`envs.vector_env.QuarterCarBrakingVectorEnv`).
 
+    ``render_mode``: ``"rgb_array"`` (``render()`` returns a uint8 frame of shape (480,
+    640, 3): the wheel, red while locked; time, speed, distance, the road's name and
+    theta; bars of slip against ``lock_slip``, of mu against mu_hat and of the pressure;
+    a strip chart of the last second of slip, mu and mu_hat; :mod:`envs.render`) or
+    ``"human"`` (the same frame in a matplotlib window, updated ``HUMAN_FPS`` = 50 times
+    per second of episode and never faster than real time). ``metadata["render_fps"]``
+    is ``1/control_dt``: one frame per step, so that a recorder's video of every
+    step (``gymnasium.wrappers.RecordVideo``) lasts as long as the episode.
+
     ## Version History
     * v0: initial version (the ``energy`` reward term, weight 0 by default, was added
       before the first release).
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array", "human"],
+                "render_fps": render_metadata({}, default_config())["render_fps"]}
 
     def __init__(self, render_mode: str | None = None, **config) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -147,39 +158,56 @@ class QuarterCarBrakingEnv(gym.Env):
         self._batch = BrakingBatch(self.config, 1)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.metadata = render_metadata(self.metadata, self.config)
         self._renderer = None
         if render_mode is not None:
-            from .render import EpisodeRenderer
-
-            self._renderer = EpisodeRenderer(self.config["lock_slip"], self.config["p_max"])
+            self._renderer = Renderer(self.config)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.config = BrakingBatch.resolve(options, self._base_config)
         self._batch.reconfigure(self.config)
         self._batch.reset_car(0, self.np_random)
-        info = self._batch.info(0)
         if self._renderer is not None:
-            self._renderer.reset()
-            self._renderer.record(info, 0.0)
-        return self._batch.observation(0), info
+            self.metadata = render_metadata(self.metadata, self.config)
+            self._renderer.reconfigure(self.config)
+            self._renderer.record(self._batch.info_values)
+            self._steps = 0
+        return self._batch.observation(0), self._batch.info(0)
 
     def step(self, action):
         obs, reward, terminated, info = self._batch.step_one(_action_value(action))
         if self._renderer is not None:
-            self._renderer.record(info, self.config["control_dt"])
-            if self.render_mode == "human":
-                self._renderer.show()
+            self._renderer.record(self._batch.info_values)
+            self._steps += 1
+            if self.render_mode == "human" and (terminated or self._steps % self._every == 0):
+                self._renderer.show(self._renderer.frame(), self._every)
         return obs, reward, terminated, False, info
 
+    @property
+    def _every(self) -> int:
+        """Control periods per window update in ``human`` mode (``HUMAN_FPS``)."""
+        return frame_skip(self.metadata["render_fps"], HUMAN_FPS)
+
     def render(self):
+        """The frame of the current state (``rgb_array``: uint8 array (480, 640, 3); the
+        class docstring, Arguments), or ``None`` after showing it (``human``)."""
         if self._renderer is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode=...")
             return None
+        frame = self._renderer.frame()
         if self.render_mode == "rgb_array":
-            return self._renderer.frame()
-        self._renderer.show()
+            return frame
+        self._renderer.show(frame, self._every)
         return None
+
+    def render_yuv420(self) -> np.ndarray:
+        """The ``rgb_array`` frame as one flat I420 (yuv420p) buffer (Y 480 x 640, then U
+        and V 240 x 320): what :class:`envs.render.Mp4Writer` takes with ``yuv=True``,
+        sparing ffmpeg the conversion from RGB (``python -m train evaluate --videos``)."""
+        if self._renderer is None:
+            raise RuntimeError("render_yuv420() needs a render_mode")
+        return self._renderer.frame(yuv=True)
 
     def close(self) -> None:
         if self._renderer is not None:

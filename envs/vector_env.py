@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numba as nb
 import numpy as np
 from gymnasium import spaces
@@ -11,9 +12,10 @@ from gymnasium.vector.utils import batch_space
 
 from . import readout
 from .batch import BrakingBatch
-from .config import resolve_config
+from .config import default_config, resolve_config
 from .params import check_count, check_num_threads
 from .readout import OBS_HIGH, OBS_LOW
+from .render import CarFrames, Renderer, render_metadata
 
 _NO_CARS = np.zeros(0, dtype=np.int64)
 
@@ -73,7 +75,15 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
     ``info`` holds every key of the single env's info as an array of shape (N,) (with
     Gymnasium's ``_key`` masks, the same read-only all-true array for every key),
     ``reward_terms`` as a dict of arrays (with its own masks, as ``SyncVectorEnv``
-    gives). Rendering is not supported (use the single env).
+    gives).
+
+    ``render_mode="rgb_array"``: ``render()`` returns the frames of every car at this
+    step (:class:`envs.render.CarFrames`: a sequence of ``num_envs`` frames, each drawn
+    when first indexed, so that recording car 0 of many costs one frame a step), each
+    the single env's frame of its car (an autoreset car's strip chart starts again with
+    its new episode); ``metadata["render_fps"]`` is ``1/control_dt``. Gymnasium's
+    ``gymnasium.wrappers.vector.RecordVideo`` records them (``record_first_only=True``
+    for car 0 alone, else a grid of all).
 
     ``reset(options={...})`` overrides the config (any key) for every sub-env, for the
     episodes that reset starts *and for their autoresets*, until the next ``reset``
@@ -84,12 +94,15 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
     ``SyncVectorEnv`` autoresets without the options instead.)
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"],
+                "render_fps": render_metadata({}, default_config())["render_fps"]}
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
                  render_mode: str | None = None, num_threads: int = 1, **config) -> None:
-        if render_mode is not None:
-            raise ValueError("the vector env does not render; use QuarterCarBraking-v0")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
+                             f"None, got {render_mode!r}")
+        self.render_mode = render_mode
         num_envs = check_count("num_envs", num_envs)
         if max_episode_steps is not None and max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
@@ -109,6 +122,8 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self._all_true = np.ones(self.num_envs, dtype=bool)
         self._all_true.flags.writeable = False
         self._masks = self._term_masks = None
+        self.metadata = render_metadata(self.metadata, self.config)
+        self._renderer = Renderer(self.config, self.num_envs) if render_mode else None
 
     def reset(self, *, seed=None, options: dict | None = None):
         super().reset(seed=seed if isinstance(seed, (int, type(None))) else None)
@@ -122,6 +137,10 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self._elapsed[:] = 0
         self._autoreset[:] = False
         self._n_resetting = 0
+        if self._renderer is not None:
+            self.metadata = render_metadata(self.metadata, self.config)
+            self._renderer.reconfigure(self.config)
+            self._renderer.record(self._batch.info_values)
         return self._batch.observations(), self._with_masks(self._batch.infos())
 
     def step(self, actions):
@@ -140,7 +159,18 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
             batch.info_values, batch.sim.v_stop, self.max_episode_steps or 0, self._elapsed,
             self._autoreset, rewards, terminated, truncated,
         )
+        if self._renderer is not None:
+            self._renderer.restart(resetting)
+            self._renderer.record(batch.info_values)
         return batch.observations(), rewards, terminated, truncated, self._with_masks(batch.infos())
+
+    def render(self) -> CarFrames | None:
+        """The frames of every car at this step (class docstring), or ``None`` (with a
+        warning) without ``render_mode``."""
+        if self._renderer is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode=...")
+            return None
+        return CarFrames(self._renderer)
 
     @property
     def observation_names(self) -> tuple[str, ...]:

@@ -19,6 +19,8 @@ def main(argv=None) -> int:
     ev.add_argument("--out", type=Path, required=True, help="output folder")
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--no-plots", action="store_true")
+    ev.add_argument("--videos", action="store_true",
+                    help="write a real-time mp4 of every episode beside the traces")
     tr = sub.add_parser("train", help="train an SB3 agent on the batched core")
     tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
     tr.add_argument("--config", type=Path, help="hyperparameter YAML (default: shipped)")
@@ -89,7 +91,7 @@ def main(argv=None) -> int:
             from .evaluate import evaluate
 
             evaluate(args.policy, args.suite, args.out, seed=args.seed,
-                     plots=not args.no_plots)
+                     plots=not args.no_plots, videos=args.videos)
         else:
             from envs.friction import BUILTIN_MODELS
 

@@ -8,7 +8,10 @@ ideal beside it), lock-up, and the observer's accuracy inside the closed loop.
 (``.zip``). Writes ``DIR/results.csv`` (one row per episode, appended as episodes
 finish), ``DIR/summary.csv`` and ``DIR/summary.md`` (per policy and friction model), one
 trace figure per scenario (``DIR/traces/<scenario>.png``, every policy overlaid) and
-``DIR/distance_ratio.png``; prints the summary table (stdout). Its phases (compiling the
+``DIR/distance_ratio.png``; with ``--videos`` a real-time video of every episode beside
+the traces (``DIR/traces/<scenario>/<policy>.mp4``, a ``/`` in the policy's name made
+``_``: the env's ``rgb_array`` frames at about ``VIDEO_FPS`` a second, :class:`EpisodeVideo`);
+prints the summary table (stdout). Its phases (compiling the
 friction models' kernels, the episodes, the figures) announce themselves on stderr, the
 episodes and the figures with progress bars (:mod:`train.progress`).
 """
@@ -26,6 +29,7 @@ import numpy as np
 import envs
 from agents.controllers import CONTROLLERS, make_controller
 from agents.pretrained import as_env_policy, load_pretrained, load_sb3_model, pretrained_names
+from envs.render import Mp4Writer, frame_skip
 
 from . import progress
 from .scenarios import Scenario, get_suite, ideal_distance, locked_ideal_distance
@@ -37,6 +41,7 @@ RESULT_COLUMNS = (
     "v_hat_rmse", "v_hat_max_err", "pressure_activity", "terminated",
 )
 PRETRAINED_PREFIX = "pretrained:"
+VIDEO_FPS = 25  # [frames/s] of --videos, about: every 8th step's frame at control_dt 5 ms
 
 
 def load_policy(spec: str, env):
@@ -76,12 +81,15 @@ def unique_labels(specs: list[str]) -> list[str]:
 
 
 def run_episode(policy_spec: str, scenario: Scenario, seed: int,
-                label: str | None = None, policy=None) -> tuple[dict, dict]:
+                label: str | None = None, policy=None,
+                video: Path | None = None) -> tuple[dict, dict]:
     """One episode; returns its metrics row (policy named ``label``, by default
     :func:`policy_label`) and its traces (arrays per signal). ``policy``: an already
     loaded learned policy of ``policy_spec`` (reset here), instead of loading it again;
-    controllers are always made for the episode's env."""
-    env = gym.make(envs.ENV_ID, **scenario.config())
+    controllers are always made for the episode's env. ``video``: an mp4 path to write
+    the episode to, in real time (:class:`EpisodeVideo`)."""
+    env = gym.make(envs.ENV_ID, render_mode="rgb_array" if video else None,
+                   **scenario.config())
     if policy is None or policy_spec in CONTROLLERS:
         policy = load_policy(policy_spec, env)
     if hasattr(policy, "reset"):
@@ -90,11 +98,14 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
     keys = ("time", "v", "omega", "slip", "mu", "mu_hat", "v_hat", "pressure", "theta")
     trace = {k: [info[k]] for k in keys}
     terminated = truncated = False
+    frames = EpisodeVideo(env, video) if video else None
     while not (terminated or truncated):
         action, _ = policy.predict(obs, deterministic=True)
         obs, _, terminated, truncated, info = env.step(action)
         for k in keys:
             trace[k].append(info[k])
+        if frames:
+            frames.step(terminated or truncated)
     trace = {k: np.asarray(v) for k, v in trace.items()}
     cfg = env.unwrapped.config
     ideal = ideal_distance(scenario, cfg["v_stop"], cfg["lock_slip"])
@@ -126,6 +137,34 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
         "terminated": bool(terminated),
     }
     return row, trace
+
+
+class EpisodeVideo:
+    """The mp4 at ``path`` of the episode that ``env`` (``render_mode="rgb_array"``) has
+    just reset; call :meth:`step` after each step. It holds the frame of every ``k``-th
+    step from the reset on (``k`` by :func:`envs.render.frame_skip` for ``VIDEO_FPS``),
+    at ``render_fps / k`` frames per second, the last of them replaced by the episode's
+    last state: the video lasts as long as the episode, to a frame. Frames go to ffmpeg
+    in I420 (``render_yuv420``), sparing it the conversion from RGB."""
+
+    def __init__(self, env, path: Path) -> None:
+        self.env = env.unwrapped
+        fps = env.metadata["render_fps"]
+        self.every = frame_skip(fps, VIDEO_FPS)
+        self.writer = Mp4Writer(path, fps / self.every, yuv=True)
+        self.steps = 0
+        self.pending = self.env.render_yuv420()
+
+    def step(self, done: bool) -> None:
+        self.steps += 1
+        if self.steps % self.every == 0:
+            self.writer.write(self.pending)
+            self.pending = self.env.render_yuv420()
+        elif done:
+            self.pending = self.env.render_yuv420()
+        if done:
+            self.writer.write(self.pending)
+            self.writer.close()
 
 
 def summarize(rows: list[dict]) -> list[dict]:
@@ -228,8 +267,9 @@ def _plot_ratios(path: Path, summary: list[dict]) -> None:
 
 @progress.timed
 def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
-             plots: bool = True) -> list[dict]:
-    """Run every policy on every scenario of ``suite``; write the files (module doc)."""
+             plots: bool = True, videos: bool = False) -> list[dict]:
+    """Run every policy on every scenario of ``suite``; write the files (module doc),
+    the videos too with ``videos``."""
     scenarios = get_suite(suite)
     learned = {p: load_policy(p, None) for p in policies if p not in CONTROLLERS}
     out.mkdir(parents=True, exist_ok=True)
@@ -245,10 +285,12 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
         jobs = [(p, k, s) for p in policies for k, s in enumerate(scenarios)]
         progress.say(f"evaluating {len(policies)} polic{'y' if len(policies) == 1 else 'ies'}"
                      f" on the {len(scenarios)} scenarios of the {suite!r} suite: "
-                     f"{len(jobs)} episodes")
+                     f"{len(jobs)} episodes" + (", with videos" if videos else ""))
         for policy, k, scenario in progress.bar_over(jobs, f"evaluate {suite}", "episode"):
+            video = (out / "traces" / scenario.name / f"{labels[policy].replace('/', '_')}.mp4"
+                     if videos else None)
             row, trace = run_episode(policy, scenario, seed + k, labels[policy],
-                                     learned.get(policy))
+                                     learned.get(policy), video=video)
             writer.writerow(row)
             fh.flush()
             rows.append(row)
