@@ -21,7 +21,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
 import envs
-from envs.friction import BUILTIN_MODELS
+from envs.friction import SEED_MODELS
 from train.train import load_hyperparams, make_env, rate_interface, training_groups
 
 
@@ -61,7 +61,7 @@ def dummy_env(groups: list[dict], n_envs: int, seed: int) -> DummyVecEnv:
 
 def run(kind: str, rollouts: int, n_envs: int | None = None, seed: int = 0) -> dict:
     params = load_hyperparams("ppo")
-    groups = training_groups(BUILTIN_MODELS, params.pop("env_kwargs", {}))
+    groups = training_groups(SEED_MODELS, params.pop("env_kwargs", {}))
     yaml_envs = params.pop("n_envs")
     n_envs = yaml_envs if n_envs is None else n_envs
     params["batch_size"] = params["batch_size"] * n_envs // yaml_envs  # same minibatch count

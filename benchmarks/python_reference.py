@@ -9,10 +9,14 @@ from __future__ import annotations
 import math
 import types
 
-from envs.friction import lugre
+from envs.friction import burckhardt, lugre
+from envs.friction.magic_formula import magic_formula_terms
 from envs.friction.parameter_based import parameter_based_terms
 
-_MATH = {"vexp": math.exp, "vexpm1": math.expm1, "vlog": math.log}  # for envs.vecmath
+_MATH = {  # for envs.vecmath
+    "vexp": math.exp, "vexpm1": math.expm1, "vlog": math.log, "vatan": math.atan,
+    "vsin": math.sin, "vcos": math.cos,
+}
 
 
 def _pure(dispatcher, **callees):
@@ -31,6 +35,8 @@ _TERMS = {
         lugre.pseudo_static_terms, _pseudo_static=_pure(lugre._pseudo_static, stribeck=_STRIBECK)
     ),
     "parameter_based": _pure(parameter_based_terms),
+    "burckhardt": _pure(burckhardt.burckhardt_terms, _burckhardt=_pure(burckhardt._burckhardt)),
+    "magic_formula": _pure(magic_formula_terms),
 }
 
 

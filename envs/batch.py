@@ -14,8 +14,9 @@ from observer.kernel import N_OBS
 
 from . import core, readout
 from .config import resolve_config
+from .friction.presets import SurfaceFrictionModel
 from .readout import INFO_KEYS, N_INFO, REWARD_TERMS
-from .road import RoadProfile
+from .road import RoadProfile, SurfaceProfile
 from .simulator import Simulator
 
 _PHYSICS_KEYS = (
@@ -116,6 +117,20 @@ class BrakingBatch:
         theta = config["theta"]
         self._profile = theta if isinstance(theta, RoadProfile) else None
         self._noisy = config["omega_noise"] > 0
+        self._surfaces = self._surface_table(config["surface"])
+        surface = config["surface"]
+        self._surface_profile = surface if isinstance(surface, SurfaceProfile) else None
+
+    def _surface_table(self, surface) -> np.ndarray | None:
+        """The surface model's parameter records, one row per piece of the ``surface``
+        config (its own parameters when None); None for the other models."""
+        model = self.sim.model
+        if not isinstance(model, SurfaceFrictionModel):
+            return None
+        if surface is None:
+            return model.surface_vector()[None, :]
+        names = surface.names if isinstance(surface, SurfaceProfile) else (surface,)
+        return np.array([model.surface_vector(name) for name in names])
 
     @staticmethod
     def resolve(overrides: dict | None, base: dict) -> dict:
@@ -140,6 +155,8 @@ class BrakingBatch:
             v0=v0, theta=theta0, v_hat0_offset=cfg["v_hat0_offset"],
             omega_hat0_offset=cfg["omega_hat0_offset"], index=i,
         )
+        if self._surfaces is not None:
+            sim.surface_params[i] = self._surfaces[0]
         self.v0[i] = v0
         self.d_ref[i] = v0 * v0 / (2.0 * sim.vehicle.g)
         readout.read_reset(
@@ -177,6 +194,9 @@ class BrakingBatch:
         if self._profile is not None:
             i = np.searchsorted(self._profile.starts, sim.plant[:, 3], side="right") - 1
             sim.theta[:] = self._profile.thetas[np.maximum(i, 0)]
+        if self._surface_profile is not None:
+            i = np.searchsorted(self._surface_profile.starts, sim.plant[:, 3], side="right") - 1
+            sim.surface_params[:] = self._surfaces[np.maximum(i, 0)]
         noise = sim._no_noise
         if self._noisy:
             noise = np.zeros((self.n, sim.n_sub))
@@ -192,6 +212,8 @@ class BrakingBatch:
         sim = self.sim
         if self._profile is not None:
             sim.theta[0] = self._profile.theta_at(sim.plant[0, 3])
+        if self._surface_profile is not None:
+            sim.surface_params[0] = self._surfaces[self._surface_profile.index_at(sim.plant[0, 3])]
         noise = self.rngs[0].standard_normal((1, sim.n_sub)) if self._noisy else sim._no_noise
         self._actions[0, 0] = action
         self._run(self._actions, noise)
@@ -204,9 +226,10 @@ class BrakingBatch:
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
         sim = self.sim
         self._step(
-            sim._fp, sim._veh, sim._oc, sim.plant, sim.obs, self._cmd, sim.theta, noise,
-            sim._settings, self._st, self._ob, actions, self._rc, self.v0, self.d_ref,
-            self._prev, self.info_values, self.observation_values, self._bounds,
+            sim._fp, sim._veh, sim._oc, sim.plant, sim.obs, self._cmd, sim.theta,
+            sim.surface_params, noise, sim._settings, self._st, self._ob, actions, self._rc,
+            self.v0, self.d_ref, self._prev, self.info_values, self.observation_values,
+            self._bounds,
         )
 
     # -- read-outs ---------------------------------------------------------------

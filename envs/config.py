@@ -11,9 +11,9 @@ from typing import Any
 from observer.params import OBSERVER_FIELDS, ObserverParams
 
 from .friction.base import FrictionModel
-from .friction.registry import FRICTION_MODELS, resolve_friction_model
+from .friction.registry import FRICTION_MODELS, SURFACE_MODELS, resolve_friction_model, surfaces
 from .readout import OBSERVATION_MODES
-from .road import parse_theta
+from .road import SurfaceProfile, parse_theta
 from .simulator import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT, DEFAULT_V_STOP
 
 MAX_EPISODE_TIME = 30.0  # [s] registered time limit: covers a 40 m/s stop at theta = 5
@@ -24,6 +24,7 @@ def default_config() -> dict[str, Any]:
     return {
         "friction_model": "lugre_pseudo_static",  # name or FrictionModel instance
         "theta": (1.0, 4.0),  # number, (low, high) sampled per episode, or road profile
+        "surface": None,  # surface models: a preset name or [(distance_m, preset), ...]
         "v0": (25.0, 40.0),  # [m/s] number or (low, high); the wheel starts free rolling
         "control_dt": DEFAULT_CONTROL_DT,  # [s] agent period
         "physics_dt": DEFAULT_PHYSICS_DT,  # [s] physics sub-step
@@ -78,12 +79,53 @@ def _speed(key: str, value, v_stop: float):
     return v
 
 
+def _surface(value, model: FrictionModel):
+    """None, a preset name of ``model`` or a :class:`SurfaceProfile` of them."""
+    if value is None:
+        return None
+    presets = surfaces(model)
+    if not presets:
+        raise ValueError(
+            f"config key 'surface' needs a friction model with surface presets "
+            f"{list(SURFACE_MODELS)}; {model.name!r} has none, got {value!r}"
+        )
+    allowed = (
+        f"None, a surface preset of {model.name!r} ({list(presets)}) or a sequence of "
+        f"(distance_m, preset) pieces"
+    )
+    if isinstance(value, str):
+        if value not in presets:
+            raise ValueError(f"config key 'surface' must be {allowed}, got {value!r}")
+        return value
+    if isinstance(value, SurfaceProfile):
+        profile = value
+    elif (
+        isinstance(value, (tuple, list))
+        and value
+        and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in value)
+    ):
+        try:
+            profile = SurfaceProfile(tuple(tuple(p) for p in value))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"config key 'surface': {err}") from None
+    else:
+        raise ValueError(f"config key 'surface' must be {allowed}, got {value!r}")
+    unknown = [name for name in profile.names if name not in presets]
+    if unknown:
+        raise ValueError(
+            f"config key 'surface': unknown preset(s) {unknown} in {value!r}; valid "
+            f"surfaces of {model.name!r}: {list(presets)}"
+        )
+    return profile
+
+
 def resolve_config(overrides: dict | None = None, base: dict | None = None) -> dict[str, Any]:
     """``base`` (default: :func:`default_config`) updated with ``overrides``, validated.
 
     Returns a new dict whose ``friction_model`` is a :class:`FrictionModel` instance,
-    ``theta`` a float, ``(low, high)`` or :class:`RoadProfile`, ``v0`` a float or range,
-    and ``observer`` an :class:`ObserverParams`. Every invalid entry raises ``ValueError``
+    ``theta`` a float, ``(low, high)`` or :class:`RoadProfile`, ``surface`` None, a
+    preset name or a :class:`SurfaceProfile`, ``v0`` a float or range, and ``observer``
+    an :class:`ObserverParams`. Every invalid entry raises ``ValueError``
     (``TypeError`` for a wrong kind of object) naming the key, the value and what is
     allowed."""
     config = dict(default_config() if base is None else base)
@@ -125,6 +167,7 @@ def resolve_config(overrides: dict | None = None, base: dict | None = None) -> d
         )
     config["friction_model"] = resolve_friction_model(model)
     config["theta"] = parse_theta(config["theta"])
+    config["surface"] = _surface(config["surface"], config["friction_model"])
     config["v0"] = _speed("v0", config["v0"], config["v_stop"])
     observer = config["observer"]
     if isinstance(observer, ObserverParams):

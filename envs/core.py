@@ -63,12 +63,17 @@ from observer.kernel import (
 )
 
 from .friction.base import (
+    KERNEL_BURCKHARDT,
     KERNEL_LUGRE_DYNAMIC,
+    KERNEL_MAGIC_FORMULA,
     KERNEL_PARAMETER_BASED,
     KERNEL_PSEUDO_STATIC,
     KERNEL_USER,
+    N_SURFACE,
 )
+from .friction.burckhardt import burckhardt_vr_terms
 from .friction.lugre import _ALPHA, lugre_dynamic_terms, pseudo_static_vr_terms
+from .friction.magic_formula import magic_formula_vr_terms
 from .friction.parameter_based import parameter_based_vr_terms
 
 # Columns of the plant state array ``plant[N, N_PLANT]``.
@@ -97,6 +102,20 @@ def _parameter_based_friction(pt, vr, v, theta, want):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _burckhardt_friction(road, vr, v, want):
+    q = (road[1], road[2], road[3], road[4])  # the car's c1, c2, c3, c4
+    mu, slope = burckhardt_vr_terms(abs(vr), v, road[0], q, want)
+    return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _magic_formula_friction(road, vr, v, want):
+    q = (road[1], road[2], road[3], road[4])  # the car's B, C, D, E
+    mu, slope = magic_formula_vr_terms(abs(vr), v, road[0], q, want)
+    return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _user_friction(force, fp, work, has_state, vr, v, z, theta, want):
     """A user model through its compiled ``force``; derivatives by finite differences."""
     mu = force(vr, v, z, theta, fp, work)
@@ -114,10 +133,13 @@ def _user_friction(force, fp, work, has_state, vr, v, z, theta, want):
     return mu, zdot, mu_vr, mu_z, zdot_vr, zdot_z
 
 
-def _friction(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent):
+def _friction(kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent):
     """``(mu, dz/dt, dmu/dvr, dmu/dz, d(dz/dt)/dvr, d(dz/dt)/dz)`` of the model; the
-    derivatives only when ``want``. Built-in models read their parameters from the tuple
-    ``pt`` (:func:`param_tuple`), user models from the array ``fp``.
+    derivatives only when ``want``. ``road``: the car's road record ``(theta, q0, q1, q2,
+    q3)`` (:func:`_road`). Built-in models read their parameters from the tuple ``pt``
+    (:func:`param_tuple`), user models from the array ``fp``, except the surface models
+    (Burckhardt, Magic Formula), which read them from ``road[1:]``, per car: a road can
+    change its surface along its length.
 
     Compiled only (an ``overload``) and only for a compile-time constant ``kid``: every
     caller makes it one with ``literally``, so only that model's formula is compiled,
@@ -126,36 +148,50 @@ def _friction(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_e
 
 
 @overload(_friction, inline="always", prefer_literal=True)
-def _friction_overload(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent):
+def _friction_overload(kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent):
     model = kid.literal_value if isinstance(kid, types.IntegerLiteral) else None
     if model == KERNEL_LUGRE_DYNAMIC:
 
         def lugre_dynamic(
-            kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent
+            kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent
         ):
-            return lugre_dynamic_terms(vr, v, z, theta, pt, want, sqrt_exponent)
+            return lugre_dynamic_terms(vr, v, z, road[0], pt, want, sqrt_exponent)
 
         return lugre_dynamic
     if model == KERNEL_PSEUDO_STATIC:
 
         def pseudo_static(
-            kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent
+            kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent
         ):
-            return _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent)
+            return _pseudo_static_friction(pt, vr, v, road[0], want, sqrt_exponent)
 
         return pseudo_static
     if model == KERNEL_PARAMETER_BASED:
 
         def parameter_based(
-            kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent
+            kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent
         ):
-            return _parameter_based_friction(pt, vr, v, theta, want)
+            return _parameter_based_friction(pt, vr, v, road[0], want)
 
         return parameter_based
+    if model == KERNEL_BURCKHARDT:
+
+        def burckhardt(kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent):
+            return _burckhardt_friction(road, vr, v, want)
+
+        return burckhardt
+    if model == KERNEL_MAGIC_FORMULA:
+
+        def magic_formula(
+            kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent
+        ):
+            return _magic_formula_friction(road, vr, v, want)
+
+        return magic_formula
     if model == KERNEL_USER:
 
-        def user(kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent):
-            return _user_friction(force, fp, work, has_state, vr, v, z, theta, want)
+        def user(kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent):
+            return _user_friction(force, fp, work, has_state, vr, v, z, road[0], want)
 
         return user
 
@@ -191,7 +227,7 @@ def _constants(veh):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, want, sqrt_exponent):
+def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, want, sqrt_exponent):
     """Right-hand side of the plant (MODEL.md 2) in ``(v, vr, z)`` and, when ``want``,
     its Jacobian columns for ``vr`` and ``z``::
 
@@ -205,7 +241,7 @@ def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, wa
     """
     r, inv_r, inv_j, r_fn, g, drag, sigma_w, kb, k_mu, r_inv_j, c_w = c
     mu, zdot, mu_vr, mu_z, zdot_vr, zdot_z = _friction(
-        kid, force, fp, pt, work, has_state, vr, v, z, theta, want, sqrt_exponent
+        kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent
     )
     omega = (v - vr) * inv_r
     brake = kb * pb
@@ -267,20 +303,25 @@ def _grows_too_fast(h, jr_vr, jr_z, jz_vr, jz_z):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, sqrt_exponent):
+def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h, sqrt_exponent):
     """One ROS2 sub-step of ``h`` [s] from ``(v, vr, z)``, without the lock clamp.
 
     Returns ``(v, vr, z, omega_r_rate, too_fast)``: the new state, ``d(r*omega)/dt``
     [m/s^2] at the start (for the lock-event predictor) and whether the Jacobian there
     has a mode growing too fast for ``h`` (:func:`_grows_too_fast`)."""
     fv, fr, fz, _, jv_vr, jr_vr, jz_vr, jv_z, jr_z, jz_z = _plant_terms(
-        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, True, sqrt_exponent
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, True, sqrt_exponent
     )
     too_fast = _grows_too_fast(h, jr_vr, jr_z, jz_vr, jz_z)
     gh = _GAMMA * h
     # No z for the static built-in models (a compile-time constant): W is then its vr
     # entry and the v row, and the solve does not wait for the z terms, which are 0.
-    static = kid == KERNEL_PSEUDO_STATIC or kid == KERNEL_PARAMETER_BASED
+    static = (
+        kid == KERNEL_PSEUDO_STATIC
+        or kid == KERNEL_PARAMETER_BASED
+        or kid == KERNEL_BURCKHARDT
+        or kid == KERNEL_MAGIC_FORMULA
+    )
     a11, a12, a21, a22 = gh * jr_vr, gh * jr_z, gh * jz_vr, gh * jz_z
     det = (1.0 - a11) if static else (1.0 - a22) * (1.0 - a11) - a12 * a21
     w = (a11, a12, a21, a22, gh * jv_vr, gh * jv_z, 1.0 / det)
@@ -297,7 +338,7 @@ def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, sqrt_e
         vr + h * k1r,
         z + h * k1z,
         pb,
-        theta,
+        road,
         False,
         sqrt_exponent,
     )
@@ -312,14 +353,14 @@ def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, sqrt_e
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
-def plant_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h):
+def plant_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h):
     """:func:`_ros2` as a function of its own (the scalar path's building block)."""
     literally(kid)
-    return _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h, False)
+    return _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h, False)
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
-def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h):
+def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h):
     """:func:`plant_substep` with the lock-up located; returns ``(v, vr, z)``.
 
     A lock-up inside the step is detected when the step ends at ``omega <= 0``, or when
@@ -331,7 +372,7 @@ def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h
     observer would read as a jump in friction."""
     literally(kid)
     v1, vr1, z1, omega_r_rate, _ = plant_substep(
-        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h
     )
     omega_r0 = v - vr  # r*omega at the start
     if omega_r0 <= 0.0:  # locked at the start: the right-hand side keeps it or frees it
@@ -342,7 +383,7 @@ def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h
         if predicted > 0.0:
             return v1, vr1, z1
         fv_l, fr_l, _, _, _, _, _, _, _, _ = _plant_terms(
-            kid, force, fp, pt, work, has_state, c, v, v, z, pb, theta, False, False
+            kid, force, fp, pt, work, has_state, c, v, v, z, pb, road, False, False
         )
         if fr_l != fv_l:  # the brake would not hold a wheel at rest: no lock-up
             return v1, vr1, z1
@@ -350,22 +391,22 @@ def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h
     else:
         frac = omega_r0 / (omega_r0 - omega_r1)
     va, _, za, _, _ = plant_substep(
-        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, frac * h
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, frac * h
     )
     v1, vr1, z1, _, _ = plant_substep(
-        kid, force, fp, pt, work, has_state, c, va, va, za, pb, theta, (1.0 - frac) * h
+        kid, force, fp, pt, work, has_state, c, va, va, za, pb, road, (1.0 - frac) * h
     )
     return v1, min(vr1, v1), z1
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
-def _split_count(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, h):
+def _split_count(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h):
     """The number of equal parts (a power of 2, at most ``_MAX_SPLIT``) that a step of
     ``h`` [s] from ``(v, vr, z)`` needs for no mode of the Jacobian there to grow too
     fast for ROS2 (:func:`_grows_too_fast`); 1 for nearly every step."""
     literally(kid)
     _, _, _, _, _, jr_vr, jz_vr, _, jr_z, jz_z = _plant_terms(
-        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, theta, True, False
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, True, False
     )
     m = 1
     while m < _MAX_SPLIT and _grows_too_fast(h / m, jr_vr, jr_z, jz_vr, jz_z):
@@ -378,14 +419,28 @@ S_LAG, S_N_SUB, S_H, S_V_STOP, S_V_FINE, S_OMEGA_NOISE, S_OBSERVER = range(7)
 _MAX_FINE = 64  # cap on the low-speed subdivision of a sub-step
 
 # Rows of the scratch array ``st[N_ROWS, N]`` that :func:`advance` works on: one column per
-# car (structure of arrays, so that the loops over cars vectorise).
-R_V, R_VR, R_Z, R_X, R_T, R_PB, R_CMD, R_THETA, R_STATUS = range(9)
-N_ROWS = 9  # then a row of work space for user models, and the low-speed pass's rows:
-# the cars below v_fine, packed (column k: the k-th of them), for :func:`_low_speed_pass`.
-L_CAR, L_V, L_VR, L_Z, L_PB, L_THETA, L_HF, L_PARTS, L_OK, L_V1, L_VR1, L_Z1 = range(10, 22)
-N_SCRATCH = 22
+# car (structure of arrays, so that the loops over cars vectorise). R_THETA and the
+# N_SURFACE rows from R_Q hold the car's road record (:func:`_road`).
+R_V, R_VR, R_Z, R_X, R_T, R_PB, R_CMD, R_THETA, R_STATUS, R_Q = range(10)
+N_ROWS = R_Q + N_SURFACE  # then a row of work space for user models, and the low-speed
+# pass's rows: the cars below v_fine, packed (column k: the k-th of them), for
+# :func:`_low_speed_pass`, with their road records in L_THETA and from L_Q.
+L_CAR, L_V, L_VR, L_Z, L_PB, L_THETA, L_HF, L_PARTS, L_OK, L_V1, L_VR1, L_Z1, L_Q = range(
+    N_ROWS + 1, N_ROWS + 14
+)
+N_SCRATCH = L_Q + N_SURFACE
 # R_STATUS of a car after a sub-step's first pass.
 FROZEN, REGULAR, SPECIAL = 0.0, 1.0, 2.0
+
+
+@nb.njit(cache=True, inline="always")
+def _road(st, row_theta, row_q, i):
+    """The road record of column ``i`` of ``st``: ``(theta, q0, q1, q2, q3)``, the road
+    parameter and the ``N_SURFACE`` entries from row ``row_q`` (a surface model's
+    parameters for this car; unused by the other models, whose loads LLVM drops)."""
+    return (
+        st[row_theta, i], st[row_q, i], st[row_q + 1, i], st[row_q + 2, i], st[row_q + 3, i]
+    )
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
@@ -405,12 +460,12 @@ def car_substep(kid, force, fp, pt, work, has_state, c, st, i, lag, h, v_stop, v
     n_fine = 1 if v >= v_fine else min(int(math.ceil(v_fine / v)), _MAX_FINE)
     hf = h / n_fine
     v1, vr1, z1 = v, vr, z
-    theta = st[R_THETA, i]
+    road = _road(st, R_THETA, R_Q, i)
     for _ in range(n_fine):
-        m = _split_count(kid, force, fp, pt, work, has_state, c, v1, vr1, z1, pb, theta, hf)
+        m = _split_count(kid, force, fp, pt, work, has_state, c, v1, vr1, z1, pb, road, hf)
         for _ in range(m):
             v1, vr1, z1 = wheel_substep(
-                kid, force, fp, pt, work, has_state, c, v1, vr1, z1, pb, theta, hf / m
+                kid, force, fp, pt, work, has_state, c, v1, vr1, z1, pb, road, hf / m
             )
     frac = 1.0
     moving = v1 > v_stop
@@ -446,7 +501,7 @@ def _regular_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
         pb_old = st[R_PB, i]
         pb = pb_old + lag * (st[R_CMD, i] - pb_old)
         v1, vr1, z1, omega_r_rate, too_fast = _ros2(
-            kid, force, fp, pt, work, False, c, v, vr, z, pb, st[R_THETA, i], h, True
+            kid, force, fp, pt, work, False, c, v, vr, z, pb, _road(st, R_THETA, R_Q, i), h, True
         )
         omega_r0 = v - vr
         lock_event = (omega_r0 > 0.0) & ((v1 - vr1 <= 0.0) | (omega_r0 + h * omega_r_rate <= 0.0))
@@ -475,6 +530,7 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
     function of its own, not inlined: a second inlined copy of the ROS2 step sets off
     numba's IR scope warnings."""
     literally(kid)
+    surface = kid == KERNEL_BURCKHARDT or kid == KERNEL_MAGIC_FORMULA
     m = 0
     parts_max = 0
     for i in range(st.shape[1]):
@@ -488,6 +544,9 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
             st[L_Z, m] = st[R_Z, i]
             st[L_PB, m] = st[R_PB, i] + lag * (st[R_CMD, i] - st[R_PB, i])
             st[L_THETA, m] = st[R_THETA, i]
+            if surface:
+                for j in range(N_SURFACE):
+                    st[L_Q + j, m] = st[R_Q + j, i]
             st[L_HF, m] = h / parts
             st[L_PARTS, m] = parts
             st[L_OK, m] = 1.0
@@ -513,7 +572,7 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, lag, h, v_stop, v_fine):
                 vr,
                 z,
                 st[L_PB, k],
-                st[L_THETA, k],
+                _road(st, L_THETA, L_Q, k),
                 hf,
                 True,
             )
@@ -610,8 +669,9 @@ def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settin
     omega_noise = settings[S_OMEGA_NOISE]
     observer_on = settings[S_OBSERVER] != 0.0
     n = st.shape[1]
-    # The vectorised pass holds the Stribeck exponent 0.5 (the built-in default) only.
-    general = kid == KERNEL_USER or (kid != KERNEL_PARAMETER_BASED and pt[_ALPHA] != 0.5)
+    # The vectorised pass holds the LuGre models' Stribeck exponent 0.5 (their default) only.
+    lugre = kid == KERNEL_LUGRE_DYNAMIC or kid == KERNEL_PSEUDO_STATIC
+    general = kid == KERNEL_USER or (lugre and pt[_ALPHA] != 0.5)
     for k in range(n_sub):
         if general:  # every step through the general path
             for i in range(n):
@@ -638,7 +698,7 @@ def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settin
             st[R_VR, i],
             st[R_V, i],
             st[R_Z, i],
-            st[R_THETA, i],
+            _road(st, R_THETA, R_Q, i),
             False,
             False,
         )[0]
@@ -646,11 +706,27 @@ def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settin
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def advance(
-    kid, force, fp, has_state, veh, oc, plant, obs, pressure_cmd, theta, noise, settings, st, ob
+    kid,
+    force,
+    fp,
+    has_state,
+    veh,
+    oc,
+    plant,
+    obs,
+    pressure_cmd,
+    theta,
+    surface,
+    noise,
+    settings,
+    st,
+    ob,
 ):
     """Advance every car (in place) over one control period with the commanded pressure
     ``pressure_cmd[i]`` [psi] held and road ``theta[i]``; the observer runs at every
-    physics sub-step on the measured wheel speed.
+    physics sub-step on the measured wheel speed. ``surface[N, N_SURFACE]``: each car's
+    parameter vector, read by the surface models (Burckhardt, Magic Formula) instead of
+    ``fp``, so that each car may be on a surface of its own; ignored by the others.
 
     ``kid, force, fp, has_state``: the friction model (its ``kernel_id``, compiled
     ``force``, parameter vector, whether it has state ``z``). ``veh``: vehicle vector.
@@ -683,6 +759,10 @@ def advance(
         st[R_THETA, i] = theta[i]
         for j in range(N_OBS):
             ob[j, i] = obs[i, j]
+    if kid == KERNEL_BURCKHARDT or kid == KERNEL_MAGIC_FORMULA:
+        for i in range(n):
+            for j in range(N_SURFACE):
+                st[R_Q + j, i] = surface[i, j]
     _substeps(kid, force, fp, pt, work, has_state, c, observer_tuple(oc), st, ob, noise, settings)
     for i in range(n):
         v = st[R_V, i]

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from .friction import BUILTIN_MODELS
+from .friction import SEED_MODELS
 from .params import VehicleParams
 from .simulator import Simulator
 
@@ -48,7 +48,7 @@ COLUMNS = (
 )
 NUMBER_WIDTH = 8
 WIDTHS = (
-    max(len(COLUMNS[0][0]), *map(len, BUILTIN_MODELS)),
+    max(len(COLUMNS[0][0]), *map(len, SEED_MODELS)),
     max(len(COLUMNS[1][0]), len("firm"), len("full")),
     *(max(len(header), NUMBER_WIDTH) for header, _, _ in COLUMNS[2:]),
 )
@@ -73,7 +73,7 @@ def main(argv=None) -> None:
     print(f"Braking from {args.v0} m/s on theta = {args.theta} (stop at 0.5 m/s)")
     print(table_line([header for header, _, _ in COLUMNS]))
     t0 = time.perf_counter()
-    for model in BUILTIN_MODELS:
+    for model in SEED_MODELS:
         for label, p in pressures.items():
             r = braking_run(model, args.v0, args.theta, p)
             print(table_line([model, label, p, r["distance_m"], r["time_s"], r["peak_slip"]]),

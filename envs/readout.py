@@ -182,7 +182,7 @@ _ENTRIES: dict[tuple, object] = {}
 def episode_entry(model_cls, threaded: bool = False):
     """The compiled control period of an episode batch for one friction model class::
 
-        step(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
+        step(fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st, ob,
              actions, rc, v0, d_ref, prev, info, observation, bounds)
 
     maps ``actions[N, 1]`` (finite) to ``cmd = (clip(a, -1, 1) + 1)/2 * p_max``, runs the
@@ -202,8 +202,8 @@ def episode_entry(model_cls, threaded: bool = False):
         kid, force, has_state = model_binding(model_cls)
 
         @nb.njit(_nrt=False)
-        def period(lo, hi, fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
-                   actions, rc, v0, d_ref, prev, info, observation):
+        def period(lo, hi, fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st,
+                   ob, actions, rc, v0, d_ref, prev, info, observation):
             half_p_max = 0.5 * rc[RC_P_MAX]
             for i in range(lo, hi):
                 cmd[i] = (_clip(actions[i, 0], -1.0, 1.0) + 1.0) * half_p_max
@@ -213,19 +213,19 @@ def episode_entry(model_cls, threaded: bool = False):
             m = hi - lo
             core.advance(
                 kid, force, fp, has_state, veh, oc, plant[lo:hi], obs[lo:hi], cmd[lo:hi],
-                theta[lo:hi], noise[lo:hi], settings,
+                theta[lo:hi], surface[lo:hi], noise[lo:hi], settings,
                 st[core.N_SCRATCH * lo : core.N_SCRATCH * hi].reshape((core.N_SCRATCH, m)),
                 ob[N_OBS * lo : N_OBS * hi].reshape((N_OBS, m)),
             )
             read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation, lo, hi)
 
         @nb.njit(_nrt=False, parallel=threaded)
-        def step(fp, veh, oc, plant, obs, cmd, theta, noise, settings, st, ob,
+        def step(fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st, ob,
                  actions, rc, v0, d_ref, prev, info, observation, bounds):
             for c in nb.prange(bounds.size - 1):
                 period(
-                    bounds[c], bounds[c + 1], fp, veh, oc, plant, obs, cmd, theta, noise,
-                    settings, st, ob, actions, rc, v0, d_ref, prev, info, observation,
+                    bounds[c], bounds[c + 1], fp, veh, oc, plant, obs, cmd, theta, surface,
+                    noise, settings, st, ob, actions, rc, v0, d_ref, prev, info, observation,
                 )
 
         _ENTRIES[key] = step

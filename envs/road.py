@@ -1,6 +1,8 @@
-"""Road surfaces: a fixed theta, a range sampled at each reset, or a profile over distance.
+"""Road surfaces: a fixed theta, a range sampled at each reset, or a profile over distance;
+and, for the surface models, a preset or a profile of presets over distance.
 
-``theta`` is the road parameter of the friction models (1 dry, 2.5 wet, 4 icy).
+``theta`` is the road parameter of the friction models (1 dry, 2.5 wet, 4 icy); a surface
+preset names the coefficients of a surface model's curve (``"snow"``).
 """
 
 from __future__ import annotations
@@ -47,6 +49,48 @@ class RoadProfile:
         """theta of the piece that contains ``distance`` [m]."""
         i = int(np.searchsorted(self.starts, distance, side="right")) - 1
         return self.pieces[max(i, 0)][1]
+
+
+@dataclass(frozen=True)
+class SurfaceProfile:
+    """Piecewise-constant surface preset over the distance travelled since the brake
+    onset, like :class:`RoadProfile` for theta.
+
+    ``pieces = ((0.0, "dry_asphalt"), (30.0, "snow"))``: dry asphalt for the first 30 m,
+    snow after. The first piece starts at 0 m; starts increase strictly; every name is a
+    string (checked against the friction model's presets by the env config).
+    """
+
+    pieces: tuple[tuple[float, str], ...]
+
+    def __post_init__(self) -> None:
+        pieces = tuple((float(d), name) for d, name in self.pieces)
+        object.__setattr__(self, "pieces", pieces)
+        if not pieces:
+            raise ValueError("surface profile must have at least one (distance_m, preset) piece")
+        starts = [d for d, _ in pieces]
+        if starts[0] != 0.0:
+            raise ValueError(f"surface profile must start at distance 0 m, got {starts[0]!r}")
+        if any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
+            raise ValueError(f"surface profile distances must increase strictly, got {starts}")
+        for d, name in pieces:
+            if not math.isfinite(d) or not isinstance(name, str):
+                raise ValueError(
+                    f"surface profile piece ({d!r}, {name!r}): the distance must be finite "
+                    f"and the preset a name"
+                )
+
+    @property
+    def starts(self) -> np.ndarray:
+        return np.array([d for d, _ in self.pieces])
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(name for _, name in self.pieces)
+
+    def index_at(self, distance: float) -> int:
+        """Index of the piece that contains ``distance`` [m]."""
+        return max(int(np.searchsorted(self.starts, distance, side="right")) - 1, 0)
 
 
 def parse_theta(value, key: str = "theta"):

@@ -5,6 +5,9 @@ their sliding-mode observers.
 >>> sim.reset(v0=[30.0, 40.0])
 >>> sim.step(pressure=[800.0, 900.0], theta=[1.0, 2.5])   # one control period
 >>> sim.v, sim.mu_hat                                     # arrays of shape (2,)
+
+The surface models take a preset per car: ``Simulator("burckhardt", n=2)`` and
+``sim.step(900.0, surface=["dry_asphalt", "snow"])``.
 """
 
 from __future__ import annotations
@@ -29,8 +32,9 @@ from observer.kernel import (
 from observer.params import ObserverParams
 
 from . import core
-from .friction.base import FrictionModel
-from .friction.registry import resolve_friction_model
+from .friction.base import N_SURFACE, FrictionModel
+from .friction.presets import SurfaceFrictionModel
+from .friction.registry import SURFACE_MODELS, resolve_friction_model
 from .params import VehicleParams, check_count
 
 DEFAULT_PHYSICS_DT = 5e-4  # [s] physics sub-step
@@ -57,7 +61,7 @@ def _entry(model_cls: type[FrictionModel]):
         kid, force, has_state = model_binding(model_cls)
 
         @nb.njit(_nrt=False)
-        def run(fp, veh, oc, plant, obs, pressure_cmd, theta, noise, settings, st, ob):
+        def run(fp, veh, oc, plant, obs, pressure_cmd, theta, surface, noise, settings, st, ob):
             core.advance(
                 kid,
                 force,
@@ -69,6 +73,7 @@ def _entry(model_cls: type[FrictionModel]):
                 obs,
                 pressure_cmd,
                 theta,
+                surface,
                 noise,
                 settings,
                 st,
@@ -115,7 +120,11 @@ class Simulator:
     ----------
     friction_model : str or FrictionModel
         A registered name (``"lugre_dynamic"``, ``"lugre_pseudo_static"``,
-        ``"parameter_based"``) or a model instance, user models included.
+        ``"parameter_based"``, ``"burckhardt"``, ``"magic_formula"``) or a model instance,
+        user models included. The surface models (the last two) read their parameters
+        per car from ``surface_params[n, N_SURFACE]``, which starts as the model's own
+        and changes with ``surface=`` (a preset name per car) in :meth:`reset` and
+        :meth:`step`.
     n : int
         Number of cars.
     vehicle : VehicleParams
@@ -189,6 +198,9 @@ class Simulator:
         self.plant = np.zeros((self.n, core.N_PLANT))
         self.obs = np.zeros((self.n, N_OBS))
         self.theta = np.ones(self.n)
+        self.surface_params = np.zeros((self.n, N_SURFACE))  # the surface models' per car
+        if isinstance(self.model, SurfaceFrictionModel):
+            self.surface_params[:] = self.model.surface_vector()
         self._no_noise = np.zeros((self.n, self.n_sub))
         self._st = np.zeros((core.N_SCRATCH, self.n))  # the core's scratch
         self._ob = np.zeros((N_OBS, self.n))
@@ -212,13 +224,15 @@ class Simulator:
         v_hat0_offset=0.0,
         omega_hat0_offset=0.0,
         index=None,
+        surface=None,
     ) -> None:
         """Free rolling at ``v0`` [m/s] (``omega = v0/r``, ``z = 0``, no pressure).
 
         The observer starts at ``omega_hat = omega + omega_hat0_offset`` and ``v_hat =
         r*omega + v_hat0_offset`` (offsets 0: the practical free-rolling initialisation;
         the paper's run: +31 rad/s and +10 m/s). ``index`` (int, slice, mask or index
-        array) restricts the reset to some cars."""
+        array) restricts the reset to some cars. ``theta`` and ``surface`` (a preset
+        name, or one per car; surface models only), if given, set the road."""
         idx = np.arange(self.n)[index if index is not None else slice(None)]
         idx = np.atleast_1d(idx)
         k = idx.size
@@ -238,14 +252,34 @@ class Simulator:
         self.obs[idx, E_Y] = -dw
         if theta is not None:
             self.theta[idx] = _batch("theta", theta, k, positive=True)
+        if surface is not None:
+            self.surface_params[idx] = self._surface_rows(surface, k)
 
-    def step(self, pressure, theta=None) -> None:
+    def step(self, pressure, theta=None, surface=None) -> None:
         """Advance all cars by one control period with ``pressure`` [psi] (commanded,
-        held; >= 0) and, if given, new roads ``theta`` (> 0)."""
+        held; >= 0) and, if given, new roads: ``theta`` (> 0) and ``surface`` (a preset
+        name of the surface model, or one per car)."""
         cmd = _batch("pressure", pressure, self.n, nonnegative=True)
         if theta is not None:
             self.theta = _batch("theta", theta, self.n, positive=True)
+        if surface is not None:
+            self.surface_params[:] = self._surface_rows(surface, self.n)
         self.advance(cmd)
+
+    def _surface_rows(self, surface, k: int) -> np.ndarray:
+        """The parameter records of preset ``surface`` (a name or ``k`` names), shape
+        ``(k, N_SURFACE)``."""
+        model = self.model
+        if not isinstance(model, SurfaceFrictionModel):
+            raise ValueError(
+                f"surface needs a surface model {list(SURFACE_MODELS)}; {model.name!r} has "
+                f"no presets, got {surface!r}"
+            )
+        names = [surface] * k if isinstance(surface, str) else list(surface)
+        if len(names) != k:
+            raise ValueError(f"surface must be a preset name or {k} of them, got {surface!r}")
+        rows = {name: model.surface_vector(name) for name in set(names)}
+        return np.array([rows[name] for name in names]).reshape(k, N_SURFACE)
 
     def advance(self, pressure_cmd: np.ndarray, noise: np.ndarray | None = None) -> None:
         """:meth:`step` without validation, for callers that checked their inputs
@@ -264,6 +298,7 @@ class Simulator:
             self.obs,
             pressure_cmd,
             self.theta,
+            self.surface_params,
             noise,
             self._settings,
             self._st,

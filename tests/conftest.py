@@ -10,7 +10,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))  # the independent reference module
 
-from envs.friction import BUILTIN_MODELS  # noqa: E402
+from envs.friction import SEED_MODELS  # noqa: E402
 from envs.params import VehicleParams  # noqa: E402
 
 VEHICLE = VehicleParams()
@@ -22,7 +22,7 @@ def lock_pressure(theta: float) -> float:
     return 2.5 * VEHICLE.lock_pressure(1.9 / theta)
 
 
-@pytest.fixture(params=BUILTIN_MODELS)
+@pytest.fixture(params=SEED_MODELS)
 def model_name(request):
     return request.param
 

@@ -1,8 +1,9 @@
 """Independent fine-step reference: explicit Euler at 1 microsecond (MODEL.md section 6).
 
 Written from MODEL.md alone and shares no code with the package's core: its own friction
-formulas, its own plant in (v, omega, z), its own lock clamp. Pressure is piecewise
-constant over control periods, as in the core.
+formulas, its own plant in (v, omega, z), its own lock clamp, its own table of the
+surface presets (MODEL.md 9, with libm's exp, atan and sin). Pressure, theta and the
+surface's coefficients are piecewise constant over control periods, as in the core.
 """
 
 from __future__ import annotations
@@ -18,6 +19,26 @@ VS, SIGMA0, SIGMA1, SIGMA2, MU_C, MU_S, ALPHA, L = 10.0, 100.0, 0.7, 0.011, 0.35
 P1, P2, P3, P4, P5 = 23.444, 3.3, 2.69, 1.015, 0.01
 VD = 0.25  # [m/s] dynamic model's damping decay sigma1*exp(-(vr/VD)^2) (MODEL.md 10)
 MODEL_IDS = {"lugre_dynamic": 0, "lugre_pseudo_static": 1, "parameter_based": 2}
+SURFACE_MODEL_IDS = {"burckhardt": 3, "magic_formula": 4}
+C4 = 0.02  # [s/m] Burckhardt's speed decay
+# MODEL.md 9: Burckhardt (c1, c2, c3, c4) and Magic Formula (B, C, D, E) per preset.
+SURFACES = {
+    "burckhardt": {
+        "dry_asphalt": (1.2801, 23.99, 0.52, C4),
+        "wet_asphalt": (0.857, 33.822, 0.347, C4),
+        "dry_concrete": (1.1973, 25.168, 0.5373, C4),
+        "dry_cobblestone": (1.3713, 6.4565, 0.6691, C4),
+        "wet_cobblestone": (0.4004, 33.708, 0.1204, C4),
+        "snow": (0.1946, 94.129, 0.0646, C4),
+        "ice": (0.05, 306.39, 0.0, C4),
+    },
+    "magic_formula": {
+        "dry": (10.0, 1.9, 1.0, 0.97),
+        "wet": (12.0, 2.3, 0.82, 1.0),
+        "snow": (5.0, 2.0, 0.3, 1.0),
+        "ice": (4.0, 2.0, 0.1, 1.0),
+    },
+}
 
 
 @nb.njit(cache=True)
@@ -26,14 +47,21 @@ def ref_h(vr):
 
 
 @nb.njit(cache=True)
-def ref_static_mu(model, s, v, theta):
-    """Static models with the odd extension, |s| saturated at 1."""
+def ref_static_mu(model, s, v, theta, q):
+    """Static models with the odd extension, |s| saturated at 1; ``q``: the surface
+    model's coefficients (models 3 and 4)."""
     sign = 1.0
     if s < 0.0:
         sign, s = -1.0, -s
     s = min(s, 1.0)
     if s == 0.0:
         return 0.0
+    if model == 3:  # Burckhardt
+        c1, c2, c3, c4 = q[0], q[1], q[2], q[3]
+        return sign * (c1 * (1.0 - math.exp(-c2 * s)) - c3 * s) * math.exp(-c4 * v) / theta
+    if model == 4:  # Magic Formula
+        b, c, d, e = q[0], q[1], q[2], q[3]
+        return sign * d * math.sin(c * math.atan(b * s - e * (b * s - math.atan(b * s)))) / theta
     if model == 1:
         vr = s * v
         h = ref_h(vr)
@@ -55,7 +83,7 @@ def ref_damping(vr, vd):
 
 
 @nb.njit(cache=True)
-def ref_plant_rates(model, v, w, z, pb, theta, kappa, vd=VD):
+def ref_plant_rates(model, v, w, z, pb, theta, kappa, vd, q):
     """``(dv/dt, domega/dt, dz/dt, mu)`` of the plant, brake as a friction torque."""
     vr = v - R * w
     if model == 0:
@@ -64,19 +92,28 @@ def ref_plant_rates(model, v, w, z, pb, theta, kappa, vd=VD):
         mu = SIGMA0 * z + ref_damping(vr, vd) * zdot + SIGMA2 * vr
     else:
         zdot = 0.0
-        mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta)
+        mu = ref_static_mu(model, vr / max(v, 1e-3), v, theta, q)
     dv = -SIGMA_V * G * v - 4.0 / M * mu * FN
     torque = R * mu * FN - SIGMA_W * w
     dw = 0.0 if (w <= 0.0 and KB * pb >= torque) else (torque - KB * pb) / J
     return dv, dw, zdot, mu
 
 
-@nb.njit(cache=True)
-def ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa, vd=VD):
+def ref_run(
+    model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa, vd=VD, surface_of_period=None
+):
     """Brake from free rolling at ``v0``; ``pressure[k]`` [psi] and ``theta_of_period[k]``
-    hold over period k; ``vd`` [m/s]: the dynamic model's damping decay (inf: constant).
-    Returns per-period-end (v, omega, distance) rows and the stop (distance, time); rows
-    after the stop repeat the stopped state."""
+    hold over period k; ``vd`` [m/s]: the dynamic model's damping decay (inf: constant);
+    ``surface_of_period[k]``: the surface model's four coefficients over period k (models
+    3 and 4). Returns per-period-end (v, omega, distance) rows and the stop (distance,
+    time); rows after the stop repeat the stopped state."""
+    q = np.zeros((pressure.size, 4)) if surface_of_period is None else surface_of_period
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    return _ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa, vd, q)
+
+
+@nb.njit(cache=True)
+def _ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa, vd, q_of_period):
     n_per = pressure.size
     steps = int(round(ctrl_dt / dt))
     v, w, z, x, t = v0, v0 / R, 0.0, 0.0, 0.0
@@ -85,10 +122,11 @@ def ref_run(model, theta_of_period, pressure, ctrl_dt, v0, v_stop, dt, kappa, vd
     for k in range(n_per):
         pb = pressure[k]
         theta = theta_of_period[k]
+        q = q_of_period[k]
         for _ in range(steps):
             if stopped:
                 break
-            dv, dw, zdot, _ = ref_plant_rates(model, v, w, z, pb, theta, kappa, vd)
+            dv, dw, zdot, _ = ref_plant_rates(model, v, w, z, pb, theta, kappa, vd, q)
             v1 = v + dt * dv
             if v1 <= v_stop:
                 frac = (v - v_stop) / (v - v1)
@@ -139,13 +177,14 @@ def ref_run_observed(
     n_per = pressure.size
     steps = int(round(ctrl_dt / dt))
     g1, g2 = ref_observer_gains(alpha)
+    q = np.zeros(4)  # the seed's models only
     v, w, z = v0, v0 / R, 0.0
     w_hat, v_hat, nu_eq = w_hat0, v_hat0, 0.0
     out = np.full((n_per, 7), np.nan)
     for k in range(n_per):
         pb = pressure[k]
         for _ in range(steps):
-            dv, dw, zdot, mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0, vd)
+            dv, dw, zdot, mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0, vd, q)
             e_y = w - w_hat
             nu = k_gain * e_y / (abs(e_y) + delta)
             dv_hat = -SIGMA_V * G * v_hat + g1 * e_y - 4.0 / M * nu
@@ -162,7 +201,7 @@ def ref_run_observed(
                 w_hat += dt * dw_hat
         if v <= v_stop:
             break
-        mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0, vd)[3]
+        mu = ref_plant_rates(model, v, w, z, pb, theta, 0.0, vd, q)[3]
         out[k, 0] = v
         out[k, 1] = w
         out[k, 2] = mu

@@ -5,7 +5,7 @@ exponents). A car's trajectory must not depend on the batch it is stepped in."""
 import numpy as np
 import pytest
 
-from envs.friction import Burckhardt, make_friction_model
+from envs.friction import BurckhardtExample, make_friction_model
 from envs.params import VehicleParams
 from envs.simulator import Simulator
 
@@ -33,7 +33,15 @@ def _run(model, index=None, periods=400, omega_noise=0.03):
 
 
 @pytest.mark.parametrize(
-    "model", ["lugre_dynamic", "lugre_pseudo_static", "parameter_based", Burckhardt()]
+    "model",
+    [
+        "lugre_dynamic",
+        "lugre_pseudo_static",
+        "parameter_based",
+        "burckhardt",
+        "magic_formula",
+        BurckhardtExample(),
+    ],
 )
 def test_a_car_in_a_batch_equals_the_same_car_alone(model):
     plant, obs = _run(model)

@@ -11,7 +11,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import envs
 from envs import ENV_ID, MAX_EPISODE_STEPS, default_config
-from envs.friction import BUILTIN_MODELS, Burckhardt
+from envs.friction import SEED_MODELS, SURFACE_MODELS, BurckhardtExample
 from envs.params import VehicleParams
 
 
@@ -37,7 +37,7 @@ def test_make_without_prior_import_and_registering_twice_is_silent():
     assert ENV_ID in gym.registry
 
 
-@pytest.mark.parametrize("model", BUILTIN_MODELS)
+@pytest.mark.parametrize("model", SEED_MODELS)
 def test_gymnasium_and_sb3_checkers(model):
     env = gym.make(ENV_ID, friction_model=model).unwrapped
     gym_check_env(env, skip_render_check=True)
@@ -161,7 +161,7 @@ def test_episode_end_terminates_at_stop_speed_and_truncates_at_time_limit():
 
 def test_default_p_max_locks_every_model_and_road_in_range():
     p_max = default_config()["p_max"]
-    for model in BUILTIN_MODELS:
+    for model in SEED_MODELS + SURFACE_MODELS:
         env = gym.make(ENV_ID, friction_model=model, theta=0.5, v0=60.0)
         env.reset(seed=0)
         for _ in range(200):
@@ -201,8 +201,9 @@ def test_reset_options_override_one_episode():
     assert env.unwrapped.config["theta"] == 2.5
     _, info = env.reset(seed=0)
     assert (info["theta"], info["v"]) == (1.0, 30.0)
-    _, info = env.reset(options={"friction_model": Burckhardt(), "observer": {"tau_mu": 0.02}})
-    assert isinstance(env.unwrapped.simulator.model, Burckhardt)
+    user_model = BurckhardtExample()
+    _, info = env.reset(options={"friction_model": user_model, "observer": {"tau_mu": 0.02}})
+    assert isinstance(env.unwrapped.simulator.model, BurckhardtExample)
 
 
 def test_paper_initialisation_offsets():

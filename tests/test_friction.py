@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 from envs.friction import (
-    BUILTIN_MODELS,
-    Burckhardt,
+    FRICTION_MODELS,
+    SEED_MODELS,
+    SURFACE_MODELS,
+    BurckhardtExample,
     LuGreDynamic,
     StaticFrictionModel,
     make_friction_model,
@@ -90,7 +92,7 @@ def test_dynamic_lugre_kappa_closed_form_and_peak():
     assert mu == pytest.approx(0.4162, abs=1e-4)
 
 
-@pytest.mark.parametrize("name", BUILTIN_MODELS)
+@pytest.mark.parametrize("name", SEED_MODELS + SURFACE_MODELS)
 def test_odd_finite_and_zero_at_zero_slip(name):
     model = make_friction_model(name)
     s = np.array([0.0, 1e-12, 1e-6, 0.05, 0.5, 1.0, 1.5])
@@ -229,7 +231,9 @@ def test_dynamic_state_settles_to_steady_state_at_fixed_slip():
 
 
 def test_registry_and_errors():
-    assert set(BUILTIN_MODELS) == {"lugre_dynamic", "lugre_pseudo_static", "parameter_based"}
+    assert SEED_MODELS == ("lugre_dynamic", "lugre_pseudo_static", "parameter_based")
+    assert SURFACE_MODELS == ("burckhardt", "magic_formula")
+    assert set(FRICTION_MODELS) >= set(SEED_MODELS + SURFACE_MODELS)
     with pytest.raises(ValueError, match=r"unknown friction model 'magic'.*lugre_dynamic"):
         make_friction_model("magic")
     with pytest.raises(TypeError, match=r"unknown parameter\(s\) \['sigma9'\]"):
@@ -283,8 +287,9 @@ def test_models_pickle_and_compare():
     assert clone.mu_steady(0.1, 20, 1) == model.mu_steady(0.1, 20, 1)
 
 
-def test_burckhardt_user_model():
-    model = Burckhardt()
+def test_burckhardt_user_model_example():
+    model = BurckhardtExample()
+    assert model.name == "burckhardt_example"
     # closed form at s = 0.2, v = 20: (c1*(1 - exp(-c2*s)) - c3*s)*exp(-c4*v)/theta
     expected = (1.2801 * (1 - math.exp(-23.99 * 0.2)) - 0.52 * 0.2) * math.exp(-0.4) / 2.0
     assert model.mu_steady(0.2, 20.0, 2.0) == pytest.approx(expected, rel=1e-12)
@@ -297,7 +302,7 @@ def test_register_a_user_model():
     @register_friction_model
     class Linear(StaticFrictionModel):
         name = "test_linear"
-        params_type = Burckhardt.params_type
+        params_type = BurckhardtExample.params_type
 
         @staticmethod
         def curve(slip, v, theta, p):

@@ -17,7 +17,7 @@ import pytest
 from conftest import VEHICLE, lock_pressure
 from reference import MODEL_IDS, ref_run_observed
 
-from envs.friction import Burckhardt, make_friction_model
+from envs.friction import BurckhardtExample, make_friction_model
 from envs.simulator import Simulator
 from observer.params import ObserverParams
 
@@ -181,7 +181,7 @@ def test_locked_wheel_estimate_and_recovery():
 
 
 def test_user_model_served_by_the_same_observer():
-    rows = _run(Burckhardt(), 1.0, _ramp_hold(Burckhardt(), 1.0, 600))
+    rows = _run(BurckhardtExample(), 1.0, _ramp_hold(BurckhardtExample(), 1.0, 600))
     turning = (rows[:, 1] > 0) & (np.arange(len(rows)) >= SETTLE)
     assert turning.sum() > 300
     assert np.max(np.abs(rows[turning, 5] - rows[turning, 2])) < 0.01

@@ -8,7 +8,13 @@ from conftest import VEHICLE, lock_pressure, run_profile
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from envs.friction import BUILTIN_MODELS, Burckhardt, StaticFrictionModel, make_friction_model
+from envs.friction import (
+    SEED_MODELS,
+    SURFACE_MODELS,
+    BurckhardtExample,
+    StaticFrictionModel,
+    make_friction_model,
+)
 from envs.friction.lugre import _pseudo_static_curve
 from envs.params import VehicleParams
 from envs.road import RoadProfile
@@ -107,12 +113,12 @@ def test_user_model_path_matches_the_builtin_path():
     np.testing.assert_allclose(user.plant, builtin.plant, rtol=1e-6, atol=1e-6)
 
 
-def test_burckhardt_runs_in_the_core_and_brakes_near_its_peak():
-    sim = Simulator(Burckhardt())
+def test_burckhardt_user_model_runs_in_the_core_and_brakes_near_its_peak():
+    sim = Simulator(BurckhardtExample())
     sim.reset(v0=30.0)
     while not sim.stopped[0]:
         sim.step(VEHICLE.lock_pressure(0.6))  # below the peak torque: no lock
-    s_peak, mu_peak = Burckhardt().peak(15.0, 1.0)
+    s_peak, mu_peak = BurckhardtExample().peak(15.0, 1.0)
     mean_decel = (30.0 - 0.5) / sim.time[0]
     assert 0.5 * VEHICLE.g < mean_decel < mu_peak * VEHICLE.g
     assert sim.omega[0] > 0
@@ -134,7 +140,7 @@ def test_envelope_is_finite_under_bang_bang_pressure(model_name, theta):
 
 @settings(max_examples=30, deadline=None)
 @given(
-    model=st.sampled_from(BUILTIN_MODELS),
+    model=st.sampled_from(SEED_MODELS + SURFACE_MODELS),
     theta=st.floats(0.5, 5.0),
     v0=st.floats(1.0, 60.0),
     pressures=st.lists(st.floats(0.0, 2e4), min_size=1, max_size=120),
@@ -205,7 +211,7 @@ def _check_physics_steps(sim, thetas, pressures):
 
 @settings(max_examples=40, deadline=None)
 @given(
-    model=st.sampled_from(BUILTIN_MODELS),
+    model=st.sampled_from(SEED_MODELS + SURFACE_MODELS),
     v0=st.floats(1.0, 60.0),
     segments=st.lists(
         st.tuples(st.floats(0.5, 5.0), st.booleans(), st.integers(1, 80)),

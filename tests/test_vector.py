@@ -14,7 +14,7 @@ from agents import make_sb3_vec_env
 from envs import ENV_ID, MAX_EPISODE_STEPS, readout
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
-from envs.friction import Burckhardt
+from envs.friction import BurckhardtExample
 from envs.vector_env import QuarterCarBrakingVectorEnv
 
 SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), omega_noise=0.03,  # many episodes, noisy
@@ -241,7 +241,7 @@ def _vector_run(steps, seed, **kwargs):
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
-@pytest.mark.parametrize("model", ["lugre_pseudo_static", Burckhardt()])
+@pytest.mark.parametrize("model", ["lugre_pseudo_static", BurckhardtExample()])
 def test_threaded_vector_env_equals_one_thread_to_the_bit(model):
     """Threads split the cars into groups (13 cars: groups of 6 and 7); every output of
     every step, autoresets and noise included, is the same as on one thread, for a

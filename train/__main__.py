@@ -64,6 +64,7 @@ def main(argv=None) -> int:
     pa.add_argument("--out", type=Path, required=True, help="output folder")
     pa.add_argument("--quick", action="store_true", help="one model, theta = 1, 1 s")
     pa.add_argument("--seed", type=int, default=0, help="seed of the noisy run")
+    pa.add_argument("--models", nargs="+", help="friction models (default: the seed's three)")
     args = parser.parse_args(argv)
     try:
         if args.command == "demo":
@@ -72,9 +73,9 @@ def main(argv=None) -> int:
             demo(args.out, timesteps=args.timesteps, pretrained=args.pretrained,
                  suite=args.suite, seed=args.seed)
         elif args.command == "paper":
-            from .paper import reproduce
+            from .paper import MODELS, reproduce
 
-            reproduce(args.out, quick=args.quick, seed=args.seed)
+            reproduce(args.out, quick=args.quick, seed=args.seed, models=args.models or MODELS)
         elif args.command == "sweep":
             from .sweep import sweep
 

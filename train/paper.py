@@ -1,14 +1,15 @@
 """Reproduce the seed paper's observer simulations (MODEL.md section 5; seed Figs 2-10).
 
-    python -m train paper --out DIR [--quick] [--seed 0]
+    python -m train paper --out DIR [--quick] [--seed 0] [--models m1 m2 ...]
 
 Scenarios
-    Each friction model (``lugre_dynamic``, ``lugre_pseudo_static``, ``parameter_based``) on
-    roads theta = 1, 2, 4, noise-free, plus one run with 3 % wheel-speed noise
-    (``lugre_dynamic``, theta = 1). Every run starts from the paper's deliberate mismatch:
-    plant free rolling at v = 40 m/s (omega = v/r = 123.8 rad/s, z = 0), observer at
-    omega_hat = omega + 31 rad/s (154.8) and v_hat = 50 m/s. ``--quick`` runs only
-    ``lugre_dynamic`` at theta = 1, noise-free and noisy, for 1 s (used by the tests).
+    Each friction model (``lugre_dynamic``, ``lugre_pseudo_static``, ``parameter_based``, the
+    seed's; ``--models`` takes any registered ones) on roads theta = 1, 2, 4, noise-free,
+    plus one run with 3 % wheel-speed noise (the first model, ``lugre_dynamic``, theta =
+    1). Every run starts from the paper's deliberate mismatch: plant free rolling at v =
+    40 m/s (omega = v/r = 123.8 rad/s, z = 0), observer at omega_hat = omega + 31 rad/s
+    (154.8) and v_hat = 50 m/s. ``--quick`` runs only the first model at theta = 1,
+    noise-free and noisy, for 1 s (used by the tests).
 
 Friction models
     As the seed prints them: ``lugre_dynamic`` with the seed's constant bristle damping
@@ -75,12 +76,12 @@ import numpy as np
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from envs.friction import FrictionModel, make_friction_model
+from envs.friction import FRICTION_MODELS, SEED_MODELS, FrictionModel, make_friction_model
 from envs.params import VehicleParams
 from envs.simulator import Simulator
 from observer.params import ObserverParams
 
-MODELS = ("lugre_dynamic", "lugre_pseudo_static", "parameter_based")
+MODELS = SEED_MODELS  # the default; any registered model may be given
 # Parameters that make a model the seed's where the package's default departs from it.
 SEED_FORMS = {"lugre_dynamic": {"vd": math.inf}}
 THETAS = (1.0, 2.0, 4.0)
@@ -156,16 +157,24 @@ class Scenario:
         return stem if self.noise == 0 else f"{stem}_noise{100 * self.noise:g}pct"
 
 
-def scenarios(quick: bool = False) -> list[Scenario]:
-    """The paper's runs (nine noise-free, one noisy), or the reduced ``--quick`` set."""
+def scenarios(quick: bool = False, models=MODELS) -> list[Scenario]:
+    """The paper's runs (nine noise-free, one noisy, for the seed's three ``models``), or
+    the reduced ``--quick`` set; the noisy run and the quick set use the first model.
+    ``models``: registered friction model names (a ``ValueError`` lists them)."""
+    models = tuple(models)
+    unknown = [m for m in models if m not in FRICTION_MODELS]
+    if unknown or not models:
+        raise ValueError(
+            f"unknown friction model(s) {unknown or list(models)}; valid: {sorted(FRICTION_MODELS)}"
+        )
     noisy = {"noise": NOISE, "tau_mu": TAU_MU_NOISY}
     if quick:
         return [
-            Scenario("lugre_dynamic", 1.0, duration=QUICK_DURATION),
-            Scenario("lugre_dynamic", 1.0, duration=QUICK_DURATION, **noisy),
+            Scenario(models[0], 1.0, duration=QUICK_DURATION),
+            Scenario(models[0], 1.0, duration=QUICK_DURATION, **noisy),
         ]
-    runs = [Scenario(m, th) for m in MODELS for th in THETAS]
-    return runs + [Scenario("lugre_dynamic", 1.0, **noisy)]
+    runs = [Scenario(m, th) for m in models for th in THETAS]
+    return runs + [Scenario(models[0], 1.0, **noisy)]
 
 
 def seed_model(model: str) -> FrictionModel:
@@ -458,12 +467,15 @@ def save_trace(sc: Scenario, tr: dict, out: Path) -> None:
     np.savez_compressed(out / "traces" / f"{sc.name}.npz", **tr, **meta)
 
 
-def write_run_info(out: Path, quick: bool, seed: int, runs: list[Scenario]) -> None:
+def write_run_info(out: Path, quick: bool, seed: int, runs: list[Scenario],
+                   models=MODELS) -> None:
     """``run.json``: what reproduces the run (arguments, scenarios, seed, version)."""
     command = f"python -m train paper --out {out} --seed {seed}" + (" --quick" if quick else "")
+    if tuple(models) != MODELS:
+        command += " --models " + " ".join(models)
     info = {
         "command": command,
-        "args": {"out": str(out), "quick": quick, "seed": seed},
+        "args": {"out": str(out), "quick": quick, "seed": seed, "models": list(models)},
         "package_version": importlib.metadata.version("abs-smo-gym"),
         "scenarios": [asdict(sc) | {"name": sc.name} for sc in runs],
         # the seed's forms; an infinite value is written as the string "inf"
@@ -475,14 +487,15 @@ def write_run_info(out: Path, quick: bool, seed: int, runs: list[Scenario]) -> N
     (out / "run.json").write_text(json.dumps(info, indent=2))
 
 
-def reproduce(out: Path, quick: bool = False, seed: int = 0) -> list[dict]:
+def reproduce(out: Path, quick: bool = False, seed: int = 0, models=MODELS) -> list[dict]:
     """Run every scenario (``quick``: one model, theta = 1, 1 s; ``seed``: the noisy
-    run's generator), writing its figure, trace and table row into ``out`` as it
-    finishes; print the convergence table and return its rows."""
+    run's generator; ``models``: registered friction model names, :func:`scenarios`),
+    writing its figure, trace and table row into ``out`` as it finishes; print the
+    convergence table and return its rows."""
+    runs = scenarios(quick, models)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    runs = scenarios(quick)
-    write_run_info(out, quick, seed, runs)
+    write_run_info(out, quick, seed, runs, models)
     rows: list[dict] = []
     done: dict[str, list] = {}
     t0 = time.perf_counter()

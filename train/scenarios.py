@@ -10,7 +10,7 @@ from functools import lru_cache
 import numpy as np
 
 from envs.config import default_config
-from envs.friction import BUILTIN_MODELS, make_friction_model
+from envs.friction import SEED_MODELS, make_friction_model
 from envs.params import VehicleParams
 from envs.road import RoadProfile
 
@@ -48,7 +48,7 @@ def standard_suite() -> list[Scenario]:
     after 30 m) and an icy-to-dry one (dry after 20 m) from 40 m/s; per model a 3 %
     wheel-speed noise run (theta 1, 40 m/s, mu_hat filtered with tau_mu = 50 ms)."""
     out = []
-    for model in BUILTIN_MODELS:
+    for model in SEED_MODELS:
         for theta in (1.0, 2.5, 4.0):
             for v0 in (25.0, 40.0):
                 out.append(Scenario(f"{model}_theta{theta:g}_v{v0:g}", model, theta, v0))

@@ -42,7 +42,7 @@ from agents.pressure_rate import ObservationScale, RateInterface
 from agents.sb3_vec_env import BrakingVecEnv
 from envs import ENV_ID
 from envs.config import resolve_config
-from envs.friction import BUILTIN_MODELS
+from envs.friction import FRICTION_MODELS, SEED_MODELS
 
 from . import progress
 from .warm_start import warm_start
@@ -208,7 +208,7 @@ def prepare_out(out: Path, resume: Path | None, overwrite: bool) -> None:
 
 @progress.timed
 def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None = None,
-          env_kwargs: dict | None = None, models=BUILTIN_MODELS, resume: Path | None = None,
+          env_kwargs: dict | None = None, models=SEED_MODELS, resume: Path | None = None,
           checkpoint_freq: int = 100_000, eval_freq: int = 100_000,
           n_eval_episodes: int = 12, torch_threads: int = 1, overwrite: bool = False) -> Path:
     """Train (or resume) and return the path of the final model. ``torch_threads``: 1 by
@@ -224,8 +224,8 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     if algo not in ALGOS:
         raise ValueError(f"unknown algorithm {algo!r}; valid: {list(ALGOS)}")
     for m in models:
-        if m not in BUILTIN_MODELS:
-            raise ValueError(f"unknown friction model {m!r}; valid: {list(BUILTIN_MODELS)}")
+        if m not in FRICTION_MODELS:
+            raise ValueError(f"unknown friction model {m!r}; valid: {sorted(FRICTION_MODELS)}")
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
     if torch_threads < 1:

@@ -1,21 +1,33 @@
-"""Tyre/road friction models (MODEL.md section 3), braking-positive."""
+"""Tyre/road friction models (MODEL.md sections 3 and 9), braking-positive."""
 
 from .base import FrictionModel, FrictionParams, StaticFrictionModel
-from .burckhardt import Burckhardt, BurckhardtParams
+from .burckhardt import BURCKHARDT_PRESETS, Burckhardt, BurckhardtParams
+from .example_user_model import BurckhardtExample, BurckhardtExampleParams
 from .lugre import LuGreDynamic, LuGreDynamicParams, LuGrePseudoStatic, LuGrePseudoStaticParams
+from .magic_formula import MAGIC_FORMULA_PRESETS, MagicFormula, MagicFormulaParams
 from .parameter_based import ParameterBased, ParameterBasedParams
+from .presets import SurfaceFrictionModel
 from .registry import (
     BUILTIN_MODELS,
     FRICTION_MODELS,
+    SEED_MODELS,
+    SURFACE_MODELS,
     make_friction_model,
     register_friction_model,
     resolve_friction_model,
+    surfaces,
 )
 
 __all__ = [
     "BUILTIN_MODELS",
+    "BURCKHARDT_PRESETS",
     "FRICTION_MODELS",
+    "MAGIC_FORMULA_PRESETS",
+    "SEED_MODELS",
+    "SURFACE_MODELS",
     "Burckhardt",
+    "BurckhardtExample",
+    "BurckhardtExampleParams",
     "BurckhardtParams",
     "FrictionModel",
     "FrictionParams",
@@ -23,10 +35,14 @@ __all__ = [
     "LuGreDynamicParams",
     "LuGrePseudoStatic",
     "LuGrePseudoStaticParams",
+    "MagicFormula",
+    "MagicFormulaParams",
     "ParameterBased",
     "ParameterBasedParams",
     "StaticFrictionModel",
+    "SurfaceFrictionModel",
     "make_friction_model",
     "register_friction_model",
     "resolve_friction_model",
+    "surfaces",
 ]

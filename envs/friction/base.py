@@ -40,7 +40,18 @@ FORCE_SIG = types.float64(
 )
 # How the core evaluates a model: built-ins are inlined by id, user models are called
 # through their compiled ``force`` function (a first-class function; slower, as general).
-KERNEL_USER, KERNEL_LUGRE_DYNAMIC, KERNEL_PSEUDO_STATIC, KERNEL_PARAMETER_BASED = range(4)
+(
+    KERNEL_USER,
+    KERNEL_LUGRE_DYNAMIC,
+    KERNEL_PSEUDO_STATIC,
+    KERNEL_PARAMETER_BASED,
+    KERNEL_BURCKHARDT,
+    KERNEL_MAGIC_FORMULA,
+) = range(6)
+# The surface models (presets.SurfaceFrictionModel) read their parameters per car, from a
+# record of N_SURFACE numbers (a road may change them with distance), not from ``p``.
+SURFACE_KERNELS = (KERNEL_BURCKHARDT, KERNEL_MAGIC_FORMULA)
+N_SURFACE = 4
 V_EPS = 1e-3  # [m/s] speed floor in slip = vr/max(v, V_EPS); the core stops far above it
 
 _PEAK_GRID = 2001  # slip grid for the coarse search of the steady-state maximum
@@ -103,6 +114,16 @@ def check_speed(v) -> np.ndarray:
     if np.any(arr < 0):
         raise ValueError(f"v must be >= 0 m/s, got {v!r}")
     return arr
+
+
+def check_peak_arguments(v, theta, max_slip) -> tuple[float, float, float]:
+    """``(v, theta, max_slip)`` of :meth:`FrictionModel.peak` as floats, validated."""
+    v = float(check_speed(v))
+    theta = float(check_theta(theta))
+    max_slip = float(_as_float_array("max_slip", max_slip))
+    if not 0.0 < max_slip <= 1.0:
+        raise ValueError(f"max_slip must be in (0, 1], got {max_slip!r}")
+    return v, theta, max_slip
 
 
 class FrictionModel(ABC):
@@ -187,11 +208,7 @@ class FrictionModel(ABC):
         ``[0, max_slip]`` at speed ``v`` [m/s] and road ``theta``: a 2001-point grid
         refined by golden section to 1e-10 in slip. ``max_slip`` in (0, 1] (1: the whole
         curve; an ABS's ``lock_slip``: the best it may use without locking)."""
-        v = float(check_speed(v))
-        theta = float(check_theta(theta))
-        max_slip = float(_as_float_array("max_slip", max_slip))
-        if not 0.0 < max_slip <= 1.0:
-            raise ValueError(f"max_slip must be in (0, 1], got {max_slip!r}")
+        v, theta, max_slip = check_peak_arguments(v, theta, max_slip)
         grid = np.linspace(0.0, max_slip, _PEAK_GRID)
         mu = self.mu_steady(grid, v, theta)
         i = int(np.argmax(mu))

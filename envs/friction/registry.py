@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 from .base import FrictionModel
+from .burckhardt import Burckhardt
 from .lugre import LuGreDynamic, LuGrePseudoStatic
+from .magic_formula import MagicFormula
 from .parameter_based import ParameterBased
+from .presets import SurfaceFrictionModel
 
 FRICTION_MODELS: dict[str, type[FrictionModel]] = {
-    cls.name: cls for cls in (LuGreDynamic, LuGrePseudoStatic, ParameterBased)
+    cls.name: cls
+    for cls in (LuGreDynamic, LuGrePseudoStatic, ParameterBased, Burckhardt, MagicFormula)
 }
-BUILTIN_MODELS = tuple(FRICTION_MODELS)
+SEED_MODELS = ("lugre_dynamic", "lugre_pseudo_static", "parameter_based")  # the seed's three
+SURFACE_MODELS = ("burckhardt", "magic_formula")  # the built-ins with surface presets
+BUILTIN_MODELS = SEED_MODELS  # alias of SEED_MODELS
 
 
 def register_friction_model(cls: type[FrictionModel]) -> type[FrictionModel]:
@@ -26,15 +32,19 @@ def register_friction_model(cls: type[FrictionModel]) -> type[FrictionModel]:
     return cls
 
 
-def make_friction_model(name: str, **params) -> FrictionModel:
-    """Build the friction model registered as ``name`` with parameter overrides."""
+def _model_class(name: str) -> type[FrictionModel]:
     try:
-        cls = FRICTION_MODELS[name]
+        return FRICTION_MODELS[name]
     except (KeyError, TypeError):
         raise ValueError(
             f"unknown friction model {name!r}; valid names: {sorted(FRICTION_MODELS)}"
         ) from None
-    return cls(**params)
+
+
+def make_friction_model(name: str, **params) -> FrictionModel:
+    """Build the friction model registered as ``name`` with parameter overrides; the
+    surface models also take ``surface=`` (a preset name, :func:`surfaces`)."""
+    return _model_class(name)(**params)
 
 
 def resolve_friction_model(spec) -> FrictionModel:
@@ -47,3 +57,18 @@ def resolve_friction_model(spec) -> FrictionModel:
         f"friction_model must be a name in {sorted(FRICTION_MODELS)} or a FrictionModel "
         f"instance, got {spec!r}"
     )
+
+
+def surfaces(model) -> tuple[str, ...]:
+    """The surface presets of ``model`` (a registered name, a model class or instance),
+    in their table's order; ``()`` for a model without presets.
+
+    >>> surfaces("magic_formula")
+    ('dry', 'wet', 'snow', 'ice')
+    """
+    cls = _model_class(model) if isinstance(model, str) else model
+    if isinstance(cls, FrictionModel):
+        cls = type(cls)
+    if not (isinstance(cls, type) and issubclass(cls, FrictionModel)):
+        raise TypeError(f"surfaces expects a model name, class or instance, got {model!r}")
+    return cls.surfaces() if issubclass(cls, SurfaceFrictionModel) else ()
