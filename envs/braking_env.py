@@ -38,7 +38,9 @@ class QuarterCarBrakingEnv(gym.Env):
 
     ## Description
     A quarter-vehicle braking plant (wheel and vehicle, MODEL.md section 2) on a road of
-    friction parameter ``theta`` (1 dry, 2.5 wet, 4 icy) under a chosen tyre/road model.
+    friction parameter ``theta`` (1 dry, 2.5 wet, 4 icy) under a chosen tyre/road model;
+    the surface models (``burckhardt``, ``magic_formula``; MODEL.md 9) also take a named
+    road ``surface`` (``"snow"``), which may change along the road.
     The agent commands the brake pressure every ``control_dt``; the physics runs in
     ``physics_dt`` sub-steps in a compiled core. As in a real car only the wheel speed is
     measured: the sliding-mode observer of Patel, Edwards and Spurgeon (2007) runs inside
@@ -92,7 +94,9 @@ class QuarterCarBrakingEnv(gym.Env):
 
     ## Starting State
     Free rolling (``omega = v0/r``, bristle state 0, no pressure) at ``v0`` (a number or
-    sampled uniformly from a ``(low, high)`` range), road ``theta`` sampled likewise. The
+    sampled uniformly from a ``(low, high)`` range), road ``theta`` sampled likewise. A
+    profile of ``theta`` or ``surface`` gives each step the piece at the distance
+    travelled at the step's start (piecewise constant, no blending). The
     observer starts at ``omega_hat = omega + omega_hat0_offset`` and
     ``v_hat = r*omega + v_hat0_offset`` (0 and 0: the free-rolling initialisation).
 
@@ -110,6 +114,7 @@ class QuarterCarBrakingEnv(gym.Env):
     |-----|---------|---------|
     | friction_model | "lugre_pseudo_static" | built-in name or FrictionModel instance |
     | theta | (1.0, 4.0) | number, (low, high), or [(distance_m, theta), ...] profile |
+    | surface | None | surface models: preset name or [(distance_m, preset), ...] profile |
     | v0 | (25.0, 40.0) | [m/s] number or (low, high) |
     | control_dt, physics_dt | 0.005, 0.0005 | [s] agent period, physics sub-step |
     | v_stop | 0.5 | [m/s] stopping speed |

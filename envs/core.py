@@ -30,7 +30,11 @@ with ``vr = v - r*omega``:
   exactly per sub-step with ``lag = 1 - exp(-h/tau)`` (``lag = 1``: no lag).
 
 The loop runs sub-steps outside and cars inside so that the processor overlaps the
-independent cars of a batch.
+independent cars of a batch. Each car carries a road record ``(theta, q0, q1, q2, q3)``
+(:func:`_road`): its road parameter and, for the surface models (Burckhardt, Magic
+Formula), its own parameter vector, so that the cars of a batch may be on different
+surfaces and a car's surface may change between periods; the other models read only
+theta.
 
 Compilation: the kernels run without numba's reference counting (``_nrt=False``: they
 allocate nothing, the caller owns every array, scratch included), which took ~0.25 us of

@@ -151,20 +151,21 @@ def _check_against_reference(model, theta, pressure, surfaces, v0, label):
     assert abs(t - t_ref) < 0.025, f"{label}: stopping time {t} vs {t_ref}"
 
 
-@pytest.mark.parametrize("model, surface, theta, v0", SURFACE_CASES)
-def test_surface_models_match_fine_step_reference(model, surface, theta, v0):
-    """Moderate (half the preset's peak torque at 20 m/s), locking and pumping pressures;
-    the reference has its own formulas and its own table of the presets."""
-    lock = lock_pressure(theta)
+def _surface_profiles(model, surface, theta):
+    """:func:`_profiles` with the moderate ramp to half the preset's peak torque at 20
+    m/s (low-grip presets would lock under the torque of mu = 0.4/theta)."""
+    profiles = _profiles(theta)
     t = np.arange(N_PERIODS) * DEFAULT_CONTROL_DT
     mu_peak = make_friction_model(model, surface=surface).peak(20.0, theta)[1]
-    profiles = {
-        "moderate": np.minimum(t / 0.5, 1.0) * 0.5 * VEHICLE.lock_pressure(mu_peak),
-        "locking": np.full(N_PERIODS, lock),
-        "pump_20ms": np.where((t // 0.02) % 2 == 0, lock, 0.0),
-        "pump_every_period": np.where(np.arange(N_PERIODS) % 2 == 0, lock, 0.0),
-    }
-    for name, pressure in profiles.items():
+    profiles["moderate"] = np.minimum(t / 0.5, 1.0) * 0.5 * VEHICLE.lock_pressure(mu_peak)
+    return profiles
+
+
+@pytest.mark.parametrize("model, surface, theta, v0", SURFACE_CASES)
+def test_surface_models_match_fine_step_reference(model, surface, theta, v0):
+    """Moderate, locking and pumping pressures (:func:`_surface_profiles`); the reference
+    has its own formulas and its own table of the presets."""
+    for name, pressure in _surface_profiles(model, surface, theta).items():
         _check_against_reference(model, theta, pressure, [surface] * N_PERIODS, v0, name)
 
 

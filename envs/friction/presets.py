@@ -6,7 +6,7 @@ change the surface along its length (``surface=[(distance_m, preset), ...]`` in 
 config). A preset names the coefficients of one surface; the other parameters (such as
 Burckhardt's speed decay ``c4``) keep the model's values.
 
->>> model = make_friction_model("burckhardt", surface="snow")        # doctest: +SKIP
+>>> model = make_friction_model("burckhardt", surface="snow")
 >>> model.surface, model.params.c1
 ('snow', 0.1946)
 """
