@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from envs.friction import SurfaceFrictionModel
 from envs.params import VehicleParams
 from envs.readout import OBS_MU_HAT, OBS_SLIP_HAT, OBS_WHEEL
 
@@ -140,11 +141,11 @@ class PeakTrackingOracle(SlipTracking):
 
     (the ABS ideal's slip, MODEL.md 8, kept ``slip_margin`` below the lock threshold so
     that tracking it does not count as locked). The argmax is taken on a 2001-point slip
-    grid at 241 speeds from 0 to 60 m/s per model and theta met (cached), and interpolated in
-    speed. The tracked target follows it by at most ``target_rate`` [1/s] per second,
-    from ``min(best, START)`` at the episode's start (``START`` = 0.2, the slip-tracking
-    baseline's target), so that the PI does not overshoot into lock-up on a jump of its
-    target."""
+    grid at 241 speeds from 0 to 60 m/s per model and theta met (cached; a surface model's
+    per car, on the car's own surface), and interpolated in speed. The tracked target
+    follows it by at most ``target_rate`` [1/s] per second, from ``min(best, START)`` at
+    the episode's start (``START`` = 0.2, the slip-tracking baseline's target), so that
+    the PI does not overshoot into lock-up on a jump of its target."""
 
     S_MIN = 0.02
     START = 0.2  # [-] the first target at most: the slip-tracking baseline's
@@ -169,16 +170,23 @@ class PeakTrackingOracle(SlipTracking):
     def slip(self, obs):
         return SlipTrackingOracle.slip(self, obs)
 
-    def best_slip(self, model, v: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """The target slip of every car at speeds ``v`` [m/s] on roads ``theta``."""
+    def best_slip(self, model, v: np.ndarray, theta: np.ndarray, records=None) -> np.ndarray:
+        """The target slip of every car at speeds ``v`` [m/s] on roads ``theta``;
+        ``records``: a surface model's parameters per car (``Simulator.surface_params``:
+        each car on its own surface)."""
         out = np.empty(v.shape[0])
-        for t in np.unique(theta):
-            key = (model, float(t))
+        keys = np.asarray(theta, dtype=float)[:, None]
+        if records is not None:
+            keys = np.column_stack([keys, records])
+        roads, car_road = np.unique(keys, axis=0, return_inverse=True)
+        for j, road in enumerate(roads):
+            car_model = model if records is None else model.with_record(road[1:])
+            key = (car_model, float(road[0]))
             if key not in self._targets:
                 slips = np.linspace(self.S_MIN, self.s_max, self._SLIPS)
-                mu = model.mu_steady(slips[None, :], self._SPEEDS[:, None], float(t))
+                mu = car_model.mu_steady(slips[None, :], self._SPEEDS[:, None], float(road[0]))
                 self._targets[key] = slips[np.argmax(mu, axis=1)]
-            rows = theta == t
+            rows = car_road.ravel() == j
             out[rows] = np.interp(v[rows], self._SPEEDS, self._targets[key])
         return out
 
@@ -186,7 +194,8 @@ class PeakTrackingOracle(SlipTracking):
         sim = _simulator(self.env)
         target = self._rows("target", obs.shape[0], np.nan)
         fresh = np.isnan(target)
-        best = self.best_slip(sim.model, sim.v, sim.theta)
+        surface = isinstance(sim.model, SurfaceFrictionModel)
+        best = self.best_slip(sim.model, sim.v, sim.theta, sim.surface_params if surface else None)
         target[fresh] = np.minimum(best[fresh], self.START)
         step = self.target_rate * self.dt
         target += np.clip(best - target, -step, step)

@@ -10,7 +10,7 @@ from stable_baselines3.common.vec_env import VecMonitor
 from agents import make_sb3_vec_env
 from agents.controllers import CONTROLLERS, make_controller
 from envs import ENV_ID
-from envs.friction import Burckhardt, make_friction_model
+from envs.friction import make_friction_model
 from train.evaluate import run_episode
 from train.scenarios import Scenario, ideal_distance, locked_ideal_distance
 
@@ -164,15 +164,14 @@ def test_peak_tracking_oracle_stops_shorter_than_slip_tracking(model, theta):
     assert oracle["distance_ratio"] < 1.05
 
 
-@pytest.mark.parametrize("coefficients, fraction", [
-    ((1.3713, 6.4565, 0.6691), 0.92),  # dry cobblestone: peak at slip 0.40 (MODEL.md 9)
-    ((0.1946, 94.129, 0.0646), 0.99),  # snow: peak at slip 0.06
+@pytest.mark.parametrize("surface, fraction", [
+    ("dry_cobblestone", 0.92),  # peak at slip 0.40 (MODEL.md 9)
+    ("snow", 0.99),  # peak at slip 0.06
 ])
-def test_peak_seeking_finds_a_peak_far_from_the_fixed_target(coefficients, fraction):
+def test_peak_seeking_finds_a_peak_far_from_the_fixed_target(surface, fraction):
     """On Burckhardt surfaces whose peak lies far from slip 0.2, the adaptive controller
     stops shorter than fixed-target slip tracking (14 % off the ideal on dry cobblestone)."""
-    c1, c2, c3 = coefficients
-    env = gym.make(ENV_ID, friction_model=Burckhardt(c1=c1, c2=c2, c3=c3), theta=1.0, v0=30.0)
+    env = gym.make(ENV_ID, friction_model="burckhardt", surface=surface, theta=1.0, v0=30.0)
     distance = {}
     for name in ("slip_tracking", "peak_seeking"):
         ctl = make_controller(name, env)

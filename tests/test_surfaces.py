@@ -385,6 +385,20 @@ def test_default_p_max_locks_every_preset():
             assert VEHICLE.kb * p_max > VEHICLE.r * mu * VEHICLE.m * VEHICLE.g / 4, name
 
 
+def test_peak_tracking_oracle_reads_each_cars_surface():
+    from agents import make_controller
+
+    env = gym.make(ENV_ID, friction_model="burckhardt", surface="snow", theta=1.0, v0=20.0)
+    oracle = make_controller("peak_tracking_oracle", env)
+    model = make_friction_model("burckhardt")
+    records = np.array([model.surface_vector(name) for name in ("dry_cobblestone", "snow")])
+    best = oracle.best_slip(model, np.array([20.0, 20.0]), np.ones(2), records)
+    np.testing.assert_allclose(best, [0.400, 0.060], atol=3e-4)
+    obs, _ = env.reset(seed=0)
+    oracle.predict(obs)
+    assert oracle.target_slip == pytest.approx(0.06, abs=3e-4)  # snow's, not dry asphalt's
+
+
 # -- training and the paper accept any registered model ---------------------------------
 
 

@@ -162,13 +162,13 @@ def _check_env_kwargs(source: str, where: str, kwargs: dict) -> None:
 
 
 def _held_out(source: str, value, models) -> tuple[str, ...]:
-    from envs.friction import BUILTIN_MODELS
+    from envs.friction import FRICTION_MODELS
 
     names = [] if value is None else value if isinstance(value, list) else [value]
     for name in names:
-        if name not in BUILTIN_MODELS:
+        if name not in FRICTION_MODELS:
             _fail(source, "grid.held_out",
-                  f"unknown friction model {name!r}; valid: {list(BUILTIN_MODELS)}")
+                  f"unknown friction model {name!r}; valid: {sorted(FRICTION_MODELS)}")
         if name not in models:
             _fail(source, "grid.held_out", f"{name!r} is not among the sweep's models "
                   f"{list(models)}")
@@ -225,7 +225,7 @@ def _space(source: str, raw: dict, algos) -> dict:
 def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
     """Validate the mapping of a sweep file (module docstring); ``ValueError`` names the
     file (``source``) and the key."""
-    from envs.friction import BUILTIN_MODELS
+    from envs.friction import FRICTION_MODELS, SEED_MODELS
 
     from .scenarios import SUITES
     from .train import ALGOS, load_hyperparams
@@ -259,10 +259,11 @@ def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
     suite = raw.get("suite", "standard")
     if suite not in SUITES:
         _fail(source, "suite", f"unknown suite {suite!r}; valid: {sorted(SUITES)}")
-    models = _values(source, "models", raw.get("models", list(BUILTIN_MODELS)))
+    models = _values(source, "models", raw.get("models", list(SEED_MODELS)))
     for m in models:
-        if m not in BUILTIN_MODELS:
-            _fail(source, "models", f"unknown friction model {m!r}; valid: {list(BUILTIN_MODELS)}")
+        if m not in FRICTION_MODELS:
+            _fail(source, "models",
+                  f"unknown friction model {m!r}; valid: {sorted(FRICTION_MODELS)}")
     hyperparams = _mapping(source, "hyperparams", raw.get("hyperparams"))
     for k, v in hyperparams.items():
         _no_numeric_strings(source, f"hyperparams.{k}", v)

@@ -84,6 +84,12 @@ class SurfaceFrictionModel(StaticFrictionModel):
         """This model with the coefficients of preset ``surface`` (the others kept)."""
         return type(self)(**{**asdict(self.params), **self.preset(surface)})
 
+    def with_record(self, record) -> SurfaceFrictionModel:
+        """This model with the parameters of a per-car record of the core (the first
+        entries of :meth:`surface_vector`'s layout; ``Simulator.surface_params[i]``)."""
+        names = [f.name for f in fields(self.params_type)]
+        return type(self)(**{k: float(x) for k, x in zip(names, record, strict=False)})
+
     def surface_vector(self, surface: str | None = None) -> np.ndarray:
         """The per-car parameter record of the core (``N_SURFACE`` numbers, zero-padded):
         this model's parameters, or those of :meth:`with_surface` ``(surface)``."""
