@@ -18,7 +18,8 @@ PACKAGES = ("observer", "envs", "agents", "train")
 
 # Every ``python -m`` command of the README (whitespace normalised) and the short form
 # the suite runs, in this order, in one scratch folder: later commands read what earlier
-# ones wrote (runs/ppo_s0, logs/). ``None``: not run here (the suite itself). Paths into
+# ones wrote (runs/ppo_s0, logs/). ``None``: not run here (the suite itself, or a command
+# another test runs in a fresh interpreter, named beside it). Paths into
 # the repository (the zoo's hyperparameter file) are made absolute.
 SHORT_FORMS = {
     "python -m pytest -q": None,
@@ -58,6 +59,13 @@ SHORT_FORMS = {
     "--no-render":
         "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs -f logs "
         "--no-render -n 300",
+    "python -m train evaluate --policy slip_tracking rule_based --suite quick --out "
+    "runs/eval_videos --videos":
+        "python -m train evaluate --policy slip_tracking rule_based --suite quick --out "
+        "runs/eval_videos --videos --no-plots",
+    # run as it stands, in a fresh interpreter, by tests/test_sweep.py (the embedded
+    # sweep, its retried crash and its resume): a minute or two, not twice
+    "python -m train sweep --config train/sweeps/smoke.yml --out runs/sweep_smoke": None,
     "python -m train demo --pretrained":
         "python -m train demo --pretrained --suite quick --out runs/demo_pretrained",
     "python -m train demo": "python -m train demo --timesteps 2000 --suite quick --out runs/demo",
@@ -132,3 +140,4 @@ def test_every_readme_command_runs_in_a_fresh_interpreter(tmp_path):
     assert (tmp_path / "runs" / "study" / "seeds.md").is_file()
     assert (tmp_path / "runs" / "demo" / "evaluation" / "summary.md").is_file()
     assert (tmp_path / "paper" / "convergence.md").is_file()
+    assert list((tmp_path / "runs" / "eval_videos").rglob("*.mp4"))
