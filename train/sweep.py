@@ -433,9 +433,9 @@ def _header(spec: SweepSpec) -> str:
     kind = _count(spec.n_configs, "configuration")
     kind = f"Optuna search, {kind} sampled" if spec.search else kind
     return (f"Sweep `{spec.source}`: {algos}, {spec.timesteps:,} steps per trial, {kind} x "
-            f"{_count(len(spec.seeds), 'seed')}. Metric: mean distance "
-            f"ratio to the ideal-slip stop over the '{spec.suite}' suite (final models), "
-            "lower is better.")
+            f"{_count(len(spec.seeds), 'seed')}. Metric: the mean distance ratio "
+            f"(train.evaluate's distance_ratio) over the '{spec.suite}' suite's episodes, "
+            "final models; lower is better.")
 
 
 @progress.timed
