@@ -82,7 +82,7 @@ def study(runs: list[Path], out: Path, checkpoint: str = "final", suite: str = "
     (out / "seeds.json").write_text(json.dumps({"runs": [str(r) for r in runs],
                                                 "checkpoint": checkpoint, "table": table},
                                                indent=2))
-    text = ("Distance ratio to the ideal-slip stop, mean over the suite's episodes per "
+    text = ("Distance ratio to the ABS ideal, mean over the suite's episodes per "
             f"friction model; {len(runs)} runs ({checkpoint} models):\n\n"
             + seed_markdown(table, list(baselines)))
     (out / "seeds.md").write_text(text + "\n")
