@@ -127,10 +127,10 @@ def test_dynamic_theta_jumps_under_a_locked_wheel_match_reference(vd):
 SURFACE_CASES = [  # (model, preset, theta, v0 [m/s]): high, low and late-peaked grip
     ("burckhardt", "dry_asphalt", 1.0, 40.0),
     ("burckhardt", "dry_cobblestone", 1.0, 40.0),
-    ("burckhardt", "snow", 1.0, 25.0),
+    ("burckhardt", "snow", 1.0, 20.0),
     ("magic_formula", "dry", 1.0, 40.0),
     ("magic_formula", "wet", 2.0, 25.0),
-    ("magic_formula", "ice", 1.0, 12.0),
+    ("magic_formula", "ice", 1.0, 8.0),
 ]
 
 

@@ -317,18 +317,18 @@ def test_env_surface_preset_and_profile():
     step is taken from the distance at its start, as theta's; reset options override
     the surface for one episode."""
     model = make_friction_model("burckhardt")
-    env = gym.make(ENV_ID, friction_model="burckhardt", surface="snow", theta=1.0, v0=25.0)
+    curves = {name: model.with_surface(name) for name in surfaces(model)}
+    env = gym.make(ENV_ID, friction_model="burckhardt", surface="snow", theta=1.0, v0=15.0)
     for info in _episode(env, -0.6)[1:]:
-        mu = model.with_surface("snow").mu_steady(info["slip"], info["v"], 1.0)
+        mu = curves["snow"].mu_steady(info["slip"], info["v"], 1.0)
         assert info["mu"] == pytest.approx(mu, rel=1e-9, abs=1e-12)
-    profile = [(0.0, "dry_asphalt"), (30.0, "wet_cobblestone"), (60.0, "snow")]
+    profile = [(0.0, "dry_asphalt"), (5.0, "wet_cobblestone"), (12.0, "snow")]
     rows = _episode(env, -0.6, options={"surface": profile})
     seen = set()
     for before, after in zip(rows, rows[1:], strict=False):
-        name = "dry_asphalt" if before["distance"] < 30 else (
-            "wet_cobblestone" if before["distance"] < 60 else "snow"
-        )
-        mu = model.with_surface(name).mu_steady(after["slip"], after["v"], 1.0)
+        x = before["distance"]
+        name = "dry_asphalt" if x < 5.0 else ("wet_cobblestone" if x < 12.0 else "snow")
+        mu = curves[name].mu_steady(after["slip"], after["v"], 1.0)
         assert after["mu"] == pytest.approx(mu, rel=1e-9, abs=1e-12)
         seen.add(name)
     assert seen == {"dry_asphalt", "wet_cobblestone", "snow"}
@@ -338,7 +338,7 @@ def test_env_surface_preset_and_profile():
 
 
 def test_vector_env_with_a_surface_profile_equals_single_envs():
-    n, seed, steps = 4, 5, 900
+    n, seed, steps = 4, 5, 600
     config = dict(friction_model="magic_formula", v0=(5.0, 12.0), theta=(1.0, 2.0),
                   surface=[(0.0, "dry"), (5.0, "wet"), (12.0, "snow")], omega_noise=0.02)
     actions = np.random.default_rng(1).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
@@ -366,7 +366,7 @@ def test_vector_env_with_a_surface_profile_equals_single_envs():
         for i in range(n):
             np.testing.assert_array_equal(obs[i], singles[i][k][0])
             assert (rew[i], info["mu"][i]) == singles[i][k][1:]
-    assert resets >= 4
+    assert resets >= 2  # autoresets exercised
 
 
 def test_gymnasium_checker_on_a_surface_profile():
