@@ -11,8 +11,8 @@ CartPole's.
 Then one stop (``rule_based`` ABS, dry road turning icy after 30 m, from 25 m/s) is
 written to mp4 twice: every step's RGB frame at ``render_fps`` (what ``RecordVideo``
 writes; :class:`envs.render.Mp4Writer`), and what ``python -m train evaluate --videos``
-writes (:class:`train.evaluate.EpisodeVideo`: every 8th step's frame, in I420, at
-25 fps); prints each video's frames and length (read back from the file by ffmpeg)
+writes (:class:`train.evaluate.EpisodeVideo`: every 10th step's frame, in I420, at
+20 fps); prints each video's frames and length (read back from the file by ffmpeg)
 against the stop's duration, its size, and the CPU time ffmpeg spent per frame.
 
 ``--frame PATH`` also saves the frame at 2.5 s of that stop as a PNG (the README's

@@ -24,10 +24,15 @@ from __future__ import annotations
 
 import functools
 import math
+import queue as _queue
+import subprocess
+import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 
 from .readout import (
@@ -158,14 +163,9 @@ class _RGBCanvas:
         """A prepared block (an RGB array) with its top-left corner at ``(x, y)``."""
         self.image[y:y + block.shape[0], x:x + block.shape[1]] = block
 
-    def pixels(self, pixels: np.ndarray, ends, colours) -> None:
-        """Pixels ``pixels[ends[k]:ends[k + 1]]`` (flat indices into rows x columns) in
-        ``colours[k]``, through the image's bytes (the fastest of numpy's scatters)."""
-        flat = self.image.reshape(-1)
-        index = (pixels[:, None] * 3 + np.arange(3)).ravel()
-        for k, colour in enumerate(colours):
-            n = ends[k + 1] - ends[k]
-            flat[index[3 * ends[k]:3 * ends[k + 1]]] = np.tile(np.asarray(colour, np.uint8), n)
+    def traces(self, x_first: float, x_step: float, ys: np.ndarray, colours) -> None:
+        """The curves of :func:`_traces_rgb`, ``colours[k]`` each."""
+        _traces_rgb(self.image, x_first, x_step, ys, np.asarray(colours, np.uint8))
 
 
 class _YUVCanvas:
@@ -195,15 +195,9 @@ class _YUVCanvas:
                               ((self.u, self.v)[k - 1], x // 2, y // 2))
             target[sy:sy + plane.shape[0], sx:sx + plane.shape[1]] = plane
 
-    def pixels(self, pixels: np.ndarray, ends, colours) -> None:
-        w = FRAME_SIZE[0]
-        chroma = (pixels // (2 * w)) * (w // 2) + (pixels % w) // 2
-        y, u, v = self.y.reshape(-1), self.u.reshape(-1), self.v.reshape(-1)
-        for k, colour in enumerate(colours):
-            cy, cu, cv = _yuv(colour)
-            y[pixels[ends[k]:ends[k + 1]]] = cy
-            u[chroma[ends[k]:ends[k + 1]]] = cu
-            v[chroma[ends[k]:ends[k + 1]]] = cv
+    def traces(self, x_first: float, x_step: float, ys: np.ndarray, colours) -> None:
+        _traces_yuv(self.y, self.u, self.v, x_first, x_step, ys,
+                    np.array([_yuv(c) for c in colours], np.uint8))
 
 
 @functools.cache
@@ -218,22 +212,49 @@ def _yuv_frame(rgb: np.ndarray) -> np.ndarray:
     return np.concatenate([p.ravel() for p in to_yuv420(rgb)])
 
 
-def _traces(canvas, xs: np.ndarray, ys: np.ndarray, colours) -> None:
-    """Curves through ``(xs, ys[k])`` (``xs`` increasing), ``colours[k]`` each, drawn
-    column by column: in each pixel column a vertical run from the curve's height there
-    to its height in the next column, one pixel longer at both ends (about two pixels
-    thick). The heights must lie inside the frame, a pixel from its edges."""
-    cols = np.arange(int(math.ceil(xs[0])), int(xs[-1]) + 1)
-    m = cols.size - 1  # runs per curve
-    if m < 1:
-        return
-    y = np.rint(np.stack([np.interp(cols, xs, row) for row in ys])).astype(np.intp)
-    lo = np.minimum(y[:, :-1], y[:, 1:]).ravel() - 1
-    n = np.maximum(y[:, :-1], y[:, 1:]).ravel() + 2 - lo
-    start = np.cumsum(n) - n
-    rows = np.arange(start[-1] + n[-1]) - np.repeat(start - lo, n)
-    pixels = rows * FRAME_SIZE[0] + np.repeat(np.tile(cols[:-1], len(ys)), n)
-    canvas.pixels(pixels, np.append(start[::m], rows.size), colours)
+@nb.njit(cache=True, nogil=True)
+def _runs(ys, k, x_first, x_step, c):
+    """The pixel run of curve ``k`` in column ``c`` (rows ``lo`` to ``hi``): from the
+    curve's height there to its height in the next column, a pixel longer at both ends
+    (about two pixels thick). The curve passes through ``(x_first + j * x_step,
+    ys[k, j])``, linearly between."""
+    a, b = _height(ys, k, x_first, x_step, c), _height(ys, k, x_first, x_step, c + 1)
+    return round(min(a, b)) - 1, round(max(a, b)) + 1
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _height(ys, k, x_first, x_step, x):
+    """Curve ``k`` of :func:`_runs` at column ``x``, clamped to its ends."""
+    t = min(max((x - x_first) / x_step, 0.0), ys.shape[1] - 1.0)
+    j = min(int(t), ys.shape[1] - 2)
+    return ys[k, j] + (t - j) * (ys[k, j + 1] - ys[k, j])
+
+
+@nb.njit(cache=True, nogil=True)
+def _traces_rgb(img, x_first, x_step, ys, colours):
+    """Curves ``k`` of :func:`_runs` in ``colours[k]`` into the RGB ``img``, column by
+    column over the curves' x range; the heights must lie a pixel inside ``img``."""
+    c0, c1 = int(math.ceil(x_first)), int(x_first + x_step * (ys.shape[1] - 1))
+    for k in range(ys.shape[0]):
+        for c in range(c0, c1):
+            lo, hi = _runs(ys, k, x_first, x_step, c)
+            for r in range(lo, hi + 1):
+                for ch in range(3):
+                    img[r, c, ch] = colours[k, ch]
+
+
+@nb.njit(cache=True, nogil=True)
+def _traces_yuv(y, u, v, x_first, x_step, ys, colours):
+    """:func:`_traces_rgb` into I420 planes, ``colours[k]`` (Y, U, V); a pixel's chroma
+    is its 2 x 2 block's."""
+    c0, c1 = int(math.ceil(x_first)), int(x_first + x_step * (ys.shape[1] - 1))
+    for k in range(ys.shape[0]):
+        for c in range(c0, c1):
+            lo, hi = _runs(ys, k, x_first, x_step, c)
+            for r in range(lo, hi + 1):
+                y[r, c] = colours[k, 0]
+                u[r // 2, c // 2] = colours[k, 1]
+                v[r // 2, c // 2] = colours[k, 2]
 
 
 _MARK_STEP = 40  # [px] from a road mark to the next
@@ -397,10 +418,10 @@ class _Artist:
         n = trace.shape[1]
         if n > 1:
             x0, x1 = _PLOT_X
-            xs = x1 - (x1 - x0) * dt / HISTORY_S * np.arange(n - 1, -1, -1)
+            step = (x1 - x0) * dt / HISTORY_S  # [px] per sample
             top, bottom, ymax = _TRACE_PLOTS
             ys = bottom - (bottom - top) * np.minimum(np.maximum(trace / ymax, 0.0), 1.0)
-            _traces(canvas, xs, ys, _TRACE_COLOURS)
+            canvas.traces(x1 - step * (n - 1), step, ys, _TRACE_COLOURS)
         return canvas.image
 
     def _text(self, canvas, x: int, y: int, text: str) -> None:
@@ -565,42 +586,93 @@ def frame_skip(render_fps: float, fps: float) -> int:
     return max(1, int(round(render_fps / fps)))
 
 
+def _widen_pipe(pipe) -> None:
+    """A frame's room in ``pipe`` (Linux: 1 MiB, the default most a user may set), so
+    that writing a frame takes one system call; elsewhere, or if refused, as it is."""
+    try:
+        import fcntl
+
+        fcntl.fcntl(pipe.fileno(), fcntl.F_SETPIPE_SZ, 1 << 20)
+    except (ImportError, AttributeError, OSError):
+        pass
+
+
 class Mp4Writer:
     """An H.264 mp4 (yuv420p, what browsers and players take), written through the ffmpeg
-    binary that the ``imageio-ffmpeg`` package ships; ffmpeg encodes in its own process
-    (one thread) while the frames are drawn. Frames: RGB arrays (uint8, all of one shape,
-    even sides), or with ``yuv=True`` flat I420 buffers of ``size`` (``Renderer.frame(i,
-    yuv=True)``, which spare ffmpeg the conversion, most of its work). ``fps`` may be
-    fractional. Use as a context manager or call :meth:`close`."""
+    binary that the ``imageio-ffmpeg`` package ships. Frames: RGB arrays (uint8, all of
+    one shape, even sides), or with ``yuv=True`` flat I420 buffers of ``size``
+    (``Renderer.frame(i, yuv=True)``, which spare ffmpeg the conversion, most of its
+    work). ``fps`` may be fractional.
+
+    :meth:`write` hands the frame to a thread that feeds ffmpeg (one encoding thread, in
+    its own process), so that drawing and encoding overlap; up to ``queue`` frames wait
+    there before ``write`` blocks. :meth:`close` waits until the file is complete, and
+    raises ``RuntimeError`` with ffmpeg's message if ffmpeg failed. Use as a context
+    manager or call :meth:`close`."""
 
     def __init__(self, path, fps: float, yuv: bool = False, size: tuple = FRAME_SIZE,
-                 preset: str = "ultrafast") -> None:
+                 preset: str = "ultrafast", queue: int = 128) -> None:
         self.path = Path(path)
         self.fps = fps
         self.yuv, self.size = yuv, size
         self.preset = preset
         self.frames = 0
-        self._gen = None
+        self._queue = _queue.Queue(maxsize=queue)
+        self._thread = None
+        self._error: BaseException | None = None
 
     def write(self, frame: np.ndarray) -> None:
-        if self._gen is None:
-            import imageio_ffmpeg
-
+        if self._error is not None:
+            raise self._error
+        frame = np.ascontiguousarray(frame, dtype=np.uint8)
+        if self._thread is None:
             size = self.size if self.yuv else frame.shape[1::-1]
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._gen = imageio_ffmpeg.write_frames(
-                str(self.path), size, pix_fmt_in="yuv420p" if self.yuv else "rgb24",
-                fps=self.fps, codec="libx264", quality=None, macro_block_size=1,
-                output_params=["-preset", self.preset, "-crf", "23", "-threads", "1"],
-            )
-            self._gen.send(None)
-        self._gen.send(np.ascontiguousarray(frame, dtype=np.uint8))
+            self._thread = threading.Thread(target=self._feed, args=(size,), daemon=True)
+            self._thread.start()
+        self._queue.put(frame)
         self.frames += 1
 
+    def _feed(self, size) -> None:
+        import imageio_ffmpeg
+
+        w, h = size
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "rawvideo",
+               "-pix_fmt", "yuv420p" if self.yuv else "rgb24", "-s", f"{w}x{h}",
+               "-r", repr(float(self.fps)), "-i", "-", "-an", "-c:v", "libx264",
+               "-preset", self.preset, "-crf", "23", "-threads", "1", "-pix_fmt", "yuv420p",
+               str(self.path)]
+        log = tempfile.TemporaryFile()  # not a pipe: ffmpeg never waits for us to read it
+        ffmpeg = None
+        try:
+            ffmpeg = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=log)
+            _widen_pipe(ffmpeg.stdin)
+            while (frame := self._queue.get()) is not None:
+                ffmpeg.stdin.write(frame)
+        except BaseException as err:  # re-raised by write and close (or ffmpeg's, below)
+            self._error = err
+            while self._queue.get() is not None:  # unblock write() until close()
+                pass
+        finally:
+            if ffmpeg is not None:
+                try:
+                    ffmpeg.stdin.close()
+                except BrokenPipeError:
+                    pass
+                if ffmpeg.wait() != 0:
+                    log.seek(0)
+                    message = log.read().decode(errors="replace").strip()[-500:]
+                    self._error = RuntimeError(f"ffmpeg could not write {self.path} "
+                                               f"(exit {ffmpeg.returncode}): {message}")
+            log.close()
+
     def close(self) -> None:
-        if self._gen is not None:
-            self._gen.close()
-            self._gen = None
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+        if self._error is not None:
+            raise self._error
 
     def __enter__(self) -> Mp4Writer:
         return self

@@ -27,7 +27,7 @@ from envs.render import (
     surface,
     to_yuv420,
 )
-from train.evaluate import run_episode
+from train.evaluate import VIDEO_FPS, run_episode
 from train.scenarios import Scenario
 
 SHORT = dict(theta=1.0, v0=6.0)  # a stop of about a second
@@ -198,14 +198,22 @@ def test_a_video_of_every_step_lasts_as_long_as_the_stop(tmp_path):
     assert np.abs(first.astype(int) - env.render()).mean() < 3  # lossy, but the frame
 
 
+def test_an_encoder_failure_is_raised_by_close(tmp_path):
+    writer = Mp4Writer(tmp_path / "odd.mp4", 25)
+    for _ in range(5):
+        writer.write(np.zeros((11, 11, 3), np.uint8))  # odd sides: no yuv420p
+    with pytest.raises(RuntimeError, match="ffmpeg could not write .*odd.mp4"):
+        writer.close()
+
+
 def test_evaluate_videos_last_as_long_as_the_episodes(tmp_path):
     scenario = Scenario("short", "parameter_based", 1.0, 12.0)
     path = tmp_path / "short" / "slip_tracking.mp4"
     row, trace = run_episode("slip_tracking", scenario, 0, video=path)
     frames, secs, meta, _ = _video(path)
     steps = len(trace["time"]) - 1
-    assert meta["fps"] == 25 and frames == steps // 8 + 1
-    assert 0 < secs - steps * 0.005 <= 1 / 25 + 1e-6  # the episode's length, to a frame
+    assert meta["fps"] == VIDEO_FPS == 20 and frames == steps // 10 + 1
+    assert 0 < secs - steps * 0.005 <= 1 / 20 + 1e-6  # the episode's length, to a frame
 
 
 # The recorders of Gymnasium and SB3 import moviepy, which no release lets install beside

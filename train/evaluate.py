@@ -41,7 +41,7 @@ RESULT_COLUMNS = (
     "v_hat_rmse", "v_hat_max_err", "pressure_activity", "terminated",
 )
 PRETRAINED_PREFIX = "pretrained:"
-VIDEO_FPS = 25  # [frames/s] of --videos, about: every 8th step's frame at control_dt 5 ms
+VIDEO_FPS = 20  # [frames/s] of --videos, about: every 10th step's frame at control_dt 5 ms
 
 
 def load_policy(spec: str, env):
