@@ -8,16 +8,19 @@ chart of the last second of slip, mu and mu_hat.
 
 Drawn straight into a numpy array, without a display: what never changes within a config
 (panels, axes, labels, the lock threshold, the tyre in its two colours) is drawn once
-with Pillow (matplotlib's image library) into two backgrounds; a frame is a copy of one
-of them with the state on top: rectangles as array slices, lines as pixel lists, text
-from glyph masks that Pillow renders once per font.
+with Pillow (matplotlib's image library) into two backgrounds, and so are the glyphs of
+the numbers and the spokes at 72 angles; a frame is a copy of a background with the
+state on top, rectangles and those blocks as array slices, the strip chart's curves by a
+compiled (numba) kernel. The same frame can be drawn as I420 planes, what a video
+encoder takes, sparing it the conversion from RGB.
 
 Exports: ``FRAME_SIZE``; :class:`Renderer` (the histories of ``n`` cars, their frames, a
 grid of them, a window for ``render_mode="human"``), used by the single env, the native
-vector env and the SB3 adapter alike; :func:`render_metadata` (``render_fps`` from the
-config); :func:`tile` (frames in a grid); :class:`Mp4Writer` (H.264 mp4 through
-imageio-ffmpeg's bundled ffmpeg) and :func:`frame_skip` (which frames make a real-time
-video at a given rate).
+vector env and the SB3 adapter alike; :class:`CarFrames` (a vector env's frames, drawn
+when indexed); :func:`render_metadata` (``render_fps`` from the config); :func:`tile`
+(frames in a grid); :func:`surface` (a road's name and colour); :func:`to_yuv420`;
+:class:`Mp4Writer` (H.264 mp4 through imageio-ffmpeg's bundled ffmpeg) and
+:func:`frame_skip` (which frames make a real-time video at a given rate).
 """
 
 from __future__ import annotations
