@@ -303,7 +303,13 @@ class PeakSeeking(SlipTracking):
         """The gain per control period of a first-order low-pass of time constant tau [s]."""
         return 1.0 - np.exp(-self.dt / tau)
 
-    def pressure(self, obs):
+    def observe(self, obs: np.ndarray, episode_start=None) -> np.ndarray:
+        """Update every row's slope estimate with the observations ``obs`` (N, 5), the memory
+        of the rows where ``episode_start`` is True cleared first; returns the climb
+        ``clip(b/(slope_scale + scatter*sigma_b), -1, 1)`` per row (0 in the warm-up)
+        that :meth:`track` moves the target by. A residual agent
+        (:mod:`agents.residual`) sees it before it acts."""
+        self._clear(episode_start)
         n = obs.shape[0]
         slip_hat, mu_hat = obs[:, OBS_SLIP_HAT].astype(np.float64), obs[:, OBS_MU_HAT]
         starts = {"target": self.start, "slip": slip_hat, "slip_mean": slip_hat,
@@ -336,12 +342,29 @@ class PeakSeeking(SlipTracking):
         slope_mean += u * (slope - slope_mean)
         slope_var += u * ((slope - slope_mean) ** 2 - slope_var)
         scale = self.slope_scale + self.scatter * np.sqrt(slope_var)
-        target = rows["target"]
-        step = self.gain * self.dt * np.clip(slope / scale, -1.0, 1.0)
-        target[:] = np.clip(target + step, self.s_min, self.s_max)
-        rows["count"] += 1.0
-        self.target_slip = target + self.dither * np.sin(self.dither_step * rows["count"])
-        return super().pressure(obs)
+        self.climb = np.clip(slope / scale, -1.0, 1.0)  # of the last observe, per row
+        return self.climb
+
+    @property
+    def target(self) -> np.ndarray:
+        """Every row's slip target before the dither [-]."""
+        return self._memory["target"]
+
+    def track(self, obs: np.ndarray, nudge=0.0) -> np.ndarray:
+        """Move the targets by ``gain*dt*climb`` (of the last :meth:`observe`) plus
+        ``nudge`` [-] (a residual agent's), within ``[s_min, s_max]``; returns the PI's
+        pressures [psi] in ``[0, p_max]`` for ``obs``, dither on the target."""
+        target = self.target
+        target[:] = np.clip(target + self.gain * self.dt * self.climb + nudge,
+                            self.s_min, self.s_max)
+        count = self._memory["count"]
+        count += 1.0
+        self.target_slip = target + self.dither * np.sin(self.dither_step * count)
+        return np.clip(super().pressure(obs), 0.0, self.p_max)
+
+    def pressure(self, obs):
+        self.observe(obs)
+        return self.track(obs)
 
 
 class RuleBasedABS(Controller):

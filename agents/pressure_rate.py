@@ -215,10 +215,16 @@ class RatePolicy:
         else:
             seen = self.frames.push(rows_seen)
             starts = np.zeros(rows.shape[0], dtype=bool)
-        rate, state = self.model.predict(seen, state=state, episode_start=episode_start,
+        rate, state = self.model.predict(self.network_input(rows, seen, starts), state=state,
+                                         episode_start=episode_start,
                                          deterministic=deterministic)
         action = self.env_action(rows, rate, starts)
         return (action[0] if obs.ndim == 1 else action), state
+
+    def network_input(self, rows: np.ndarray, seen: np.ndarray, starts: np.ndarray):
+        """What the network sees: the scaled, stacked observations ``seen`` (subclasses
+        add inputs computed from the raw observations ``rows``)."""
+        return seen
 
     def env_action(self, rows: np.ndarray, actions: np.ndarray, starts: np.ndarray):
         """The env's pressure actions for the network's ``actions`` at observations

@@ -13,7 +13,7 @@ import re
 import zipfile
 from pathlib import Path
 
-from .slip_target import interface_from_dict
+from .interfaces import interface_from_dict
 
 POLICIES_DIR = Path(__file__).parent / "policies"
 

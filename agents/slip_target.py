@@ -22,7 +22,7 @@ import numpy as np
 from envs.actions import box_action
 
 from .controllers import SlipTracking
-from .pressure_rate import ObservationScale, PressureRateVecEnv, RateInterface, RatePolicy
+from .pressure_rate import ObservationScale, PressureRateVecEnv, RatePolicy
 
 
 def check_range(low: float, high: float) -> tuple[float, float]:
@@ -81,7 +81,7 @@ class SlipTargetPolicy(RatePolicy):
 @dataclass(frozen=True)
 class SlipTargetInterface:
     """How a slip-target agent meets the env (module doc); saved with the model
-    (``to_dict``), rebuilt by :func:`interface_from_dict`."""
+    (``to_dict``), rebuilt by :func:`agents.interfaces.interface_from_dict`."""
 
     low: float
     high: float
@@ -108,15 +108,3 @@ class SlipTargetInterface:
         scale = None if self.obs_scale is None else self.obs_scale.to_dict()
         return {"slip_target": [self.low, self.high], "p_max": self.p_max,
                 "control_dt": self.control_dt, "obs_scale": scale, "history": self.history}
-
-
-def interface_from_dict(data: dict):
-    """The agent interface saved with a model: :class:`SlipTargetInterface` when the dict
-    has ``slip_target``, else :class:`agents.pressure_rate.RateInterface`."""
-    if "slip_target" not in data:
-        return RateInterface.from_dict(data)
-    scale = data.get("obs_scale")
-    low, high = data["slip_target"]
-    return SlipTargetInterface(low, high, data["p_max"], data["control_dt"],
-                               None if scale is None else ObservationScale(**scale),
-                               data.get("history", 1))

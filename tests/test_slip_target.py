@@ -10,9 +10,10 @@ from conftest import stopping_distance
 
 import envs  # noqa: F401  (registers the env)
 from agents.controllers import make_controller
+from agents.interfaces import interface_from_dict
 from agents.pretrained import as_env_policy, load_sb3_model
 from agents.sb3_vec_env import make_sb3_vec_env
-from agents.slip_target import SlipTargetInterface, SlipTargetMap, interface_from_dict
+from agents.slip_target import SlipTargetInterface, SlipTargetMap
 from train.__main__ import main
 from train.train import HYPERPARAMS_DIR
 

@@ -39,10 +39,13 @@ import numpy as np
 import yaml
 
 from agents.controllers import make_controller
+from agents.interfaces import interface_from_dict
 from agents.mixed_vec_env import MixedBrakingVecEnv
 from agents.pressure_rate import ObservationScale, RateInterface
+from agents.residual import ResidualInterface
 from agents.sb3_vec_env import BrakingVecEnv
-from agents.slip_target import SlipTargetInterface, interface_from_dict
+from agents.slip_target import SlipTargetInterface
+from agents.valve import ValveInterface
 from envs import ENV_ID
 from envs.config import resolve_config
 from envs.friction import FRICTION_MODELS, SEED_MODELS, surfaces
@@ -143,36 +146,49 @@ def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
     return ObservationScale.measure(np.stack(seen))
 
 
+INTERFACE_KEYS = ("max_pressure_step", "slip_target", "residual_rate")  # one at most
+
+
 def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
-                   saved=None) -> RateInterface | None:
-    """Pop the agent-interface entries of the hyperparameters (``max_pressure_step`` for
-    rate actions or ``slip_target: [low, high]`` for slip-target actions,
-    :mod:`agents.slip_target`; ``scale_observations``, ``obs_history``) and build the
-    interface; a resumed model keeps the one it was trained with (``saved``), its
-    scaling included."""
-    max_step = params.pop("max_pressure_step", None)
-    slip_target = params.pop("slip_target", None)
+                   saved=None):
+    """Pop the agent-interface entries of the hyperparameters (one of ``INTERFACE_KEYS``:
+    ``max_pressure_step`` for rate actions, ``slip_target: [low, high]`` for slip-target
+    actions, :mod:`agents.slip_target`, ``residual_rate`` for residual actions on
+    ``peak_seeking``, :mod:`agents.residual`; and ``scale_observations``,
+    ``obs_history``) and build the interface; in the env's ``action_mode="valve"`` the
+    valves pass through, seen through the scaling and history
+    (:class:`agents.valve.ValveInterface`). A resumed model keeps the interface it was
+    trained with (``saved``), its scaling included."""
+    given = {k: params.pop(k) for k in INTERFACE_KEYS if k in params}
     scale_obs = bool(params.pop("scale_observations", False))
     history = params.pop("obs_history", 1)
-    if max_step is not None and slip_target is not None:
-        raise ValueError("max_pressure_step and slip_target exclude each other: the agent's "
-                         "action is a pressure rate or a slip target")
-    if max_step is None and slip_target is None:
+    config = resolve_config(groups[0])
+    valve = config["action_mode"] == "valve"
+    if len(given) > 1 or (valve and given):
+        keys = [*given, "action_mode=valve"] if valve else list(given)
+        raise ValueError(f"{' and '.join(keys)} exclude each other: the agent's action is "
+                         "one of a pressure rate, a slip target, a residual or a valve")
+    if not given and not (valve and (scale_obs or history != 1)):
         if scale_obs or history != 1:
-            raise ValueError("scale_observations and obs_history need max_pressure_step or "
-                             "slip_target")
+            raise ValueError("scale_observations and obs_history need one of "
+                             f"{', '.join(INTERFACE_KEYS)} or action_mode=valve")
         return None
     stored = getattr(saved, "rate_interface", None)
     if stored is not None:
         return interface_from_dict(stored)
     scale = measure_obs_scale(groups, n_envs, seed) if scale_obs else None
-    if slip_target is not None:
+    if valve:
+        return ValveInterface(scale, history)
+    if "slip_target" in given:
+        slip_target = given["slip_target"]
         if not isinstance(slip_target, (list, tuple)) or len(slip_target) != 2:
             raise ValueError(f"slip_target must be [low, high], got {slip_target!r}")
-        config = resolve_config(groups[0])
         return SlipTargetInterface(*slip_target, config["p_max"], config["control_dt"],
                                    scale, history)
-    return RateInterface(max_step, scale, history)
+    if "residual_rate" in given:
+        return ResidualInterface(given["residual_rate"], config["p_max"],
+                                 config["control_dt"], config["lock_slip"], scale, history)
+    return RateInterface(given["max_pressure_step"], scale, history)
 
 
 def steps_to_run(model, steps: int) -> tuple[int | None, int]:
@@ -283,8 +299,10 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     progress.compile_models(models)
     interface = rate_interface(params, groups, n_envs, seed, model)
     warm = params.pop("warm_start", None)
-    if warm is not None and (not isinstance(interface, RateInterface) or algo != "ppo"):
-        raise ValueError("warm_start needs PPO with rate actions (max_pressure_step)")
+    if warm is not None and (not isinstance(interface, RateInterface | ResidualInterface)
+                             or algo != "ppo"):
+        raise ValueError("warm_start needs PPO with rate actions (max_pressure_step) or "
+                         "residual actions (residual_rate)")
     prepare_out(out, resume, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     (out / "run.json").write_text(json.dumps({

@@ -20,19 +20,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.controllers import make_controller
+from agents.controllers import PeakTrackingOracle, make_controller
 from agents.pressure_rate import RateInterface
+from agents.residual import ResidualInterface
+from envs.friction import SurfaceFrictionModel
 from envs.actions import rate_action
 from envs.readout import OBS_PRESSURE
 
 from . import progress
 
 
-def record_expert(groups_env, interface: RateInterface, controller: str, steps: int):
+def record_expert(groups_env, interface, controller: str, steps: int):
     """Run ``controller`` on the raw VecEnv ``groups_env`` through ``interface``; returns
-    the agent's observations, the expert's rate actions, rewards and dones, each (T, N)."""
+    the agent's observations, the expert's actions, rewards and dones, each (T, N)."""
     env = interface.wrap(groups_env)
-    expert = make_controller(controller, groups_env.groups[0])  # p_max, control_dt: shared
+    expert = _expert(controller, groups_env, env, interface)
     seen = env.reset()
     obs_log, act_log, rew_log, done_log = [], [], [], []
     dones = np.ones(env.num_envs, dtype=bool)
@@ -40,16 +42,58 @@ def record_expert(groups_env, interface: RateInterface, controller: str, steps: 
                  f"{env.num_envs} cars")
     with progress.bar(steps, "warm start, recording", "period") as bar:
         for _ in range(steps):
-            raw = env.raw_observation
-            level = expert.pressures(raw, episode_start=dones) / expert.p_max
-            rate = rate_action(level, raw[:, OBS_PRESSURE], 1.0, interface.max_step)
+            action = expert(env.raw_observation, dones)
             obs_log.append(seen)
-            act_log.append(rate[:, 0])
-            seen, rewards, dones, _ = env.step(rate)
+            act_log.append(action[:, 0])
+            seen, rewards, dones, _ = env.step(action)
             rew_log.append(rewards)
             done_log.append(dones)
             bar.update()
     return np.stack(obs_log), np.stack(act_log), np.stack(rew_log), np.stack(done_log)
+
+
+def _expert(controller: str, groups_env, env, interface):
+    """The expert's action ``(raw observation, episode starts) -> (N, 1)`` in the agent's
+    action space: a controller's pressure as a rate action (rate interface), or, for the
+    residual interface, the nudge that moves the seeker's target to the truth of
+    :class:`~agents.controllers.PeakTrackingOracle`::
+
+        u = clip((s_best - target - gain*dt*climb) / (rate*dt), -1, 1)
+
+    (``controller="peak_tracking_oracle"``; ``"peak_seeking"`` is ``u = 0``)."""
+    if isinstance(interface, RateInterface):
+        pi = make_controller(controller, groups_env.groups[0])  # p_max, control_dt: shared
+
+        def rate(raw, dones):
+            level = pi.pressures(raw, episode_start=dones) / pi.p_max
+            return rate_action(level, raw[:, OBS_PRESSURE], 1.0, interface.max_step)
+
+        return rate
+    if not isinstance(interface, ResidualInterface) or controller not in RESIDUAL_EXPERTS:
+        raise ValueError(f"warm_start: the expert of residual actions is one of "
+                         f"{list(RESIDUAL_EXPERTS)}, got {controller!r}")
+    seeker = env.residual.seeker
+    step = interface.rate * interface.control_dt
+    oracles = [PeakTrackingOracle(g) for g in groups_env.groups]
+
+    def nudge(raw, dones):
+        if controller == "peak_seeking":
+            return np.zeros((raw.shape[0], 1))
+        best = np.concatenate([o.best_slip(g.simulator.model, g.simulator.v, g.simulator.theta,
+                                           _records(g.simulator))
+                               for o, g in zip(oracles, groups_env.groups, strict=True)])
+        best = np.minimum(best, seeker.s_max)
+        own = seeker.gain * seeker.dt * seeker.climb
+        return np.clip((best - seeker.target - own) / step, -1.0, 1.0)[:, None]
+
+    return nudge
+
+
+RESIDUAL_EXPERTS = ("peak_tracking_oracle", "peak_seeking")
+
+
+def _records(sim):
+    return sim.surface_params if isinstance(sim.model, SurfaceFrictionModel) else None
 
 
 def discounted_returns(rewards: np.ndarray, dones: np.ndarray, gamma: float,
@@ -114,7 +158,7 @@ def fit_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,
                 "samples": int(x.shape[0])}
 
 
-def warm_start(model, groups_env, interface: RateInterface,
+def warm_start(model, groups_env, interface,
                controller: str = "slip_tracking", steps: int = 2000, epochs: int = 10,
                seed: int = 0) -> dict:
     """Record ``controller`` for ``steps`` periods and fit ``model`` to it (module doc)."""

@@ -1,0 +1,155 @@
+"""Residual actions on ``peak_seeking``: the agent nudges the extremum seeker's slip target.
+
+Every control period the seeker (:class:`agents.controllers.PeakSeeking`, default
+parameters) first updates its slope estimate with the observation; the agent sees the
+observation (scaled, with its history, as the rate interface's: :mod:`agents.pressure_rate`)
+and two inputs of the seeker,
+
+    seeker_target  (target - 0.2) / 0.1    the slip target before the dither,
+    seeker_climb   clip(b / scale, -1, 1)  the normalised slope it climbs,
+
+and its action ``u`` in [-1, 1] moves the target on top of the seeker's own step::
+
+    target += gain*dt*climb + rate*dt*u,   within [s_min, lock_slip - slip_margin]
+
+then the seeker's PI brakes to the target (plus dither). ``u = 0`` is ``peak_seeking``
+itself, so a fresh policy (SB3 starts its action mean near 0) stops as the seeker does,
+and what the agent learns is where to lead it: down at once on a slippery road, up on a
+curve whose peak lies high, and faster than the dither can tell after a surface change.
+Because the nudge moves the target, a state, its effect lasts; the seeker climbs on from
+wherever the agent puts it. The seeker runs with ``tau_mu`` 0 (the env's default; the
+policy does not know the env's observer). The interface, ``rate``, ``p_max``,
+``control_dt`` and ``lock_slip`` included, is saved with the model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+
+from envs.actions import box_action
+from observer.params import ObserverParams
+
+from .controllers import PeakSeeking
+from .pressure_rate import ObservationScale, PressureRateVecEnv, RatePolicy
+
+TARGET_CENTER, TARGET_SPREAD = 0.2, 0.1  # [-] the seeker_target input's affine map
+INPUTS = ("seeker_target", "seeker_climb")  # what the agent sees besides the observation
+
+
+def check_rate(rate: float) -> float:
+    """``rate`` [1/s] as a float > 0, else ``ValueError`` naming the value."""
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (
+        math.isfinite(rate) and rate > 0
+    ):
+        raise ValueError(f"residual_rate must be a number > 0 [1/s], got {rate!r}")
+    return float(rate)
+
+
+class SeekerResidual:
+    """The seeker and the residual map of the module doc, for a batch of cars."""
+
+    def __init__(self, rate: float, p_max: float, control_dt: float, lock_slip: float) -> None:
+        self.rate = check_rate(rate)
+        self.p_max = float(p_max)
+        self.dt = float(control_dt)
+        config = {"p_max": self.p_max, "control_dt": self.dt, "action_mode": "pressure",
+                  "lock_slip": float(lock_slip), "observer": ObserverParams()}
+        self.seeker = PeakSeeking(SimpleNamespace(config=config))
+
+    def inputs(self, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """The seeker's inputs (``INPUTS``, float32 (N, 2)) after it has seen ``obs``
+        (``starts``: the rows whose episode begins at ``obs``)."""
+        rows = np.asarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
+        climb = self.seeker.observe(rows, starts)
+        target = (self.seeker.target - TARGET_CENTER) / TARGET_SPREAD
+        return np.column_stack([target, climb]).astype(np.float32)
+
+    def __call__(self, obs: np.ndarray, actions) -> np.ndarray:
+        """The env's pressure actions: the targets nudged by ``rate*dt*u``, then the PI."""
+        rows = np.asarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
+        u = np.clip(np.asarray(actions, dtype=np.float64).reshape(-1), -1.0, 1.0)
+        return box_action(self.seeker.track(rows, self.rate * self.dt * u), self.p_max)
+
+
+class ResidualVecEnv(PressureRateVecEnv):
+    """An SB3 ``VecEnv`` of braking cars taking residual actions (module doc). A finished
+    episode's ``terminal_observation`` carries the seeker's inputs of the period before."""
+
+    def __init__(self, venv, residual: SeekerResidual, obs_scale=None, history: int = 1):
+        super().__init__(venv, 1.0, obs_scale, history)  # the seeker, not a rate, sets Pb
+        self.residual = residual
+        low, high = self.observation_space.low, self.observation_space.high
+        extra = np.array([3.0, 1.0], dtype=np.float32)  # |seeker_target| <= 2.5, |climb| <= 1
+        self.observation_space = type(self.observation_space)(
+            np.concatenate([low, -extra]), np.concatenate([high, extra]), dtype=np.float32)
+        self._inputs: np.ndarray | None = None
+
+    def _with_inputs(self, stacked: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        self._inputs = self.residual.inputs(self._obs, starts)
+        return np.concatenate([stacked, self._inputs], axis=1)
+
+    def reset(self):
+        stacked = super().reset()
+        return self._with_inputs(stacked, self._starts)
+
+    def step_wait(self):
+        before = self._inputs
+        stacked, rewards, dones, infos = super().step_wait()
+        for i in np.flatnonzero(dones):
+            infos[i]["terminal_observation"] = np.concatenate(
+                [infos[i]["terminal_observation"], before[i]])
+        return self._with_inputs(stacked, self._starts), rewards, dones, infos
+
+    def env_action(self, obs, actions, starts):
+        return self.residual(obs, actions)
+
+
+class ResidualPolicy(RatePolicy):
+    """An SB3 model trained on residual actions, as a policy of the plain env."""
+
+    def __init__(self, model, residual: SeekerResidual, obs_scale=None, history: int = 1):
+        super().__init__(model, 1.0, obs_scale, history)
+        self.residual = residual
+
+    def network_input(self, rows, seen, starts):
+        return np.concatenate([seen, self.residual.inputs(rows, starts)], axis=1)
+
+    def env_action(self, rows, actions, starts):
+        return self.residual(rows, actions)
+
+
+@dataclass(frozen=True)
+class ResidualInterface:
+    """How a residual agent meets the env (module doc); saved with the model
+    (``to_dict``), rebuilt by :func:`agents.interfaces.interface_from_dict`."""
+
+    rate: float
+    p_max: float
+    control_dt: float
+    lock_slip: float
+    obs_scale: ObservationScale | None = None
+    history: int = 1
+
+    def __post_init__(self) -> None:
+        check_rate(self.rate)
+
+    def _residual(self) -> SeekerResidual:
+        return SeekerResidual(self.rate, self.p_max, self.control_dt, self.lock_slip)
+
+    def wrap(self, venv) -> ResidualVecEnv:
+        """The training VecEnv: ``venv`` taking residual actions."""
+        return ResidualVecEnv(venv, self._residual(), self.obs_scale, self.history)
+
+    def policy(self, model) -> ResidualPolicy:
+        """``model`` as a policy of the plain env."""
+        return ResidualPolicy(model, self._residual(), self.obs_scale, self.history)
+
+    def to_dict(self) -> dict:
+        scale = None if self.obs_scale is None else self.obs_scale.to_dict()
+        return {"residual_rate": self.rate, "p_max": self.p_max,
+                "control_dt": self.control_dt, "lock_slip": self.lock_slip,
+                "obs_scale": scale, "history": self.history}

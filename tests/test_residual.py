@@ -1,0 +1,105 @@
+"""Residual actions on peak_seeking (agents/residual.py): ``u = 0`` is the seeker to the
+bit, a nudge moves the target by ``rate*dt*u`` per period, the training wrapper equals the
+plain adapter driven by the same map, the interface's save and reload, and bad input."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from conftest import stopping_distance
+
+import envs  # noqa: F401  (registers the env)
+from agents.controllers import make_controller
+from agents.interfaces import interface_from_dict
+from agents.residual import INPUTS, ResidualInterface, SeekerResidual
+from agents.sb3_vec_env import make_sb3_vec_env
+
+ENV_ID = "QuarterCarBraking-v0"
+P_MAX, DT, LOCK = 8000.0, 0.005, 0.5
+
+
+class _Constant:
+    """A stand-in network that always outputs ``u``."""
+
+    def __init__(self, u: float) -> None:
+        self.u = u
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.full((np.asarray(obs).shape[0], 1), self.u, np.float32), state
+
+
+def _interface(history: int = 1) -> ResidualInterface:
+    return ResidualInterface(2.0, P_MAX, DT, LOCK, None, history)
+
+
+@pytest.mark.parametrize("road", [
+    {"friction_model": "parameter_based", "theta": 1.0, "v0": 25.0},
+    {"friction_model": "burckhardt", "surface": "snow", "v0": 20.0},
+])
+def test_action_zero_brakes_exactly_as_peak_seeking_twice_in_a_row(road):
+    env = gym.make(ENV_ID, **road)
+    seeker = stopping_distance(make_controller("peak_seeking", env), env)
+    policy = _interface(history=3).policy(_Constant(0.0))
+    assert stopping_distance(policy, env) == seeker
+    assert stopping_distance(policy, env) == seeker  # the seeker's memory is cleared
+    assert stopping_distance(_interface().policy(_Constant(-1.0)), env) != pytest.approx(
+        seeker, rel=1e-3)
+
+
+def test_a_nudge_moves_the_target_by_rate_dt_u_per_period_in_the_warm_up():
+    """In the seeker's warm-up its own climb is 0, so ``u`` alone moves the target:
+    ``0.2 + k*rate*dt*u`` after k periods (rate 2/s, dt 5 ms: 0.01 per period at u = 1),
+    and the input ``seeker_target`` is ``(target - 0.2)/0.1``."""
+    residual = SeekerResidual(2.0, P_MAX, DT, LOCK)
+    obs = np.tile(np.array([0.9, 0.5, 1.0, 0.1, 0.3]), (3, 1))
+    u = np.array([[1.0], [-0.5], [0.0]])
+    starts = np.ones(3, dtype=bool)
+    for k in range(1, 6):
+        inputs = residual.inputs(obs, starts)
+        np.testing.assert_array_equal(inputs[:, 1], 0.0)  # warm-up: no climb
+        residual(obs, u)
+        starts[:] = False
+        np.testing.assert_allclose(residual.seeker.target, 0.2 + k * 0.01 * u[:, 0],
+                                   rtol=0, atol=1e-12)
+    np.testing.assert_allclose(residual.inputs(obs, starts)[:, 0],
+                               (0.2 + 5 * 0.01 * u[:, 0] - 0.2) / 0.1, atol=1e-6)
+    assert INPUTS == ("seeker_target", "seeker_climb")
+
+
+def test_training_wrapper_equals_the_plain_adapter_driven_by_the_same_map():
+    """The wrapper's cars brake as the plain SB3 adapter under the same seeker and
+    nudges, autoresets included; what the agent sees is the observation, then the
+    seeker's two inputs."""
+    n, steps = 3, 700
+    config = {"friction_model": "parameter_based", "theta": 1.0, "v0": (4.0, 7.0)}
+    wrapped = _interface().wrap(make_sb3_vec_env(n, seed=0, **config))
+    plain = make_sb3_vec_env(n, seed=0, **config)
+    residual = SeekerResidual(2.0, P_MAX, DT, LOCK)
+    assert wrapped.observation_space.shape == (5 + len(INPUTS),)
+    seen = wrapped.reset()
+    obs = plain.reset()
+    starts = np.ones(n, dtype=bool)
+    np.testing.assert_array_equal(seen, np.column_stack([obs, residual.inputs(obs, starts)]))
+    u = np.random.default_rng(3).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
+    finished = 0
+    for k in range(steps):
+        seen, rw, dw, infos = wrapped.step(u[k])
+        obs, rp, dp, _ = plain.step(residual(obs, u[k]))
+        starts = dp
+        finished += int(dp.sum())
+        np.testing.assert_array_equal(seen, np.column_stack([obs, residual.inputs(obs, starts)]))
+        np.testing.assert_array_equal(rw, rp)
+        np.testing.assert_array_equal(dw, dp)
+        for i in np.flatnonzero(dw):
+            assert infos[i]["terminal_observation"].shape == (5 + len(INPUTS),)
+    assert finished >= 3
+
+
+def test_interface_round_trip():
+    interface = ResidualInterface(1.5, 7000.0, 0.005, 0.45, None, 3)
+    assert interface_from_dict(interface.to_dict()) == interface
+
+
+@pytest.mark.parametrize("rate", [0.0, -1.0, float("nan"), float("inf"), True, "2"])
+def test_a_bad_rate_is_refused_naming_it(rate):
+    with pytest.raises(ValueError, match=r"residual_rate must be a number > 0 \[1/s\], got"):
+        ResidualInterface(rate, P_MAX, DT, LOCK)
