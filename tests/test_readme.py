@@ -64,6 +64,22 @@ SHORT_FORMS = {
     "--no-render":
         "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs -f logs "
         "--no-render -n 300",
+    "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_residual.yml "
+    "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt magic_formula "
+    "--seed 0 --timesteps 1500000 --out runs/ppo_residual":
+        "python -m train train --algo ppo --config "
+        f"{ROOT / 'train/hyperparams/experiments/ppo_residual.yml'} --models parameter_based "
+        "--seed 0 --timesteps 2000 --out runs/ppo_residual",
+    "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_valve.yml "
+    "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt magic_formula "
+    "--seed 0 --timesteps 1500000 --out runs/ppo_valve":
+        "python -m train train --algo ppo --config "
+        f"{ROOT / 'train/hyperparams/experiments/ppo_valve.yml'} --models parameter_based "
+        "--seed 0 --timesteps 2000 --out runs/ppo_valve",
+    "python -m train evaluate --policy runs/ppo_valve/final_model.zip rule_based --suite "
+    "surfaces --action-mode valve --out runs/eval_valve":
+        "python -m train evaluate --policy runs/ppo_valve/final_model.zip rule_based --suite "
+        "quick --action-mode valve --out runs/eval_valve --no-plots",
     # run as it stands, in a fresh interpreter, by tests/test_sweep.py (the embedded
     # sweep, its retried crash and its resume; a slow test): a minute or two, not twice
     "python -m train sweep --config train/sweeps/smoke.yml --out runs/sweep_smoke": None,
@@ -167,4 +183,5 @@ def test_every_documented_command_runs_in_a_fresh_interpreter(tmp_path):
     assert (tmp_path / "runs" / "study" / "seeds.md").is_file()
     assert (tmp_path / "runs" / "demo" / "evaluation" / "summary.md").is_file()
     assert (tmp_path / "runs" / "eval_surfaces" / "observer.csv").is_file()
+    assert (tmp_path / "runs" / "eval_valve" / "summary.md").is_file()
     assert (tmp_path / "paper" / "convergence.md").is_file()

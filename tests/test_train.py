@@ -39,7 +39,7 @@ def tiny_config(tmp_path):
 def test_shipped_hyperparameters_load():
     for algo in ("ppo", "sac", "td3"):
         params = load_hyperparams(algo)
-        assert params["policy"] == "MlpPolicy" and params["n_envs"] % 12 == 0
+        assert params["policy"] == "MlpPolicy" and params["n_envs"] >= 20  # a car per group
 
 
 def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_config):
