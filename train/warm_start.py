@@ -23,8 +23,8 @@ import numpy as np
 from agents.controllers import PeakTrackingOracle, make_controller
 from agents.pressure_rate import RateInterface
 from agents.residual import ResidualInterface
-from envs.friction import SurfaceFrictionModel
 from envs.actions import rate_action
+from envs.friction import SurfaceFrictionModel
 from envs.readout import OBS_PRESSURE
 
 from . import progress
