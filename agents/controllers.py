@@ -350,16 +350,18 @@ class PeakSeeking(SlipTracking):
         """Every row's slip target before the dither [-]."""
         return self._memory["target"]
 
-    def track(self, obs: np.ndarray, nudge=0.0) -> np.ndarray:
+    def track(self, obs: np.ndarray, nudge=0.0, offset=0.0) -> np.ndarray:
         """Move the targets by ``gain*dt*climb`` (of the last :meth:`observe`) plus
         ``nudge`` [-] (a residual agent's), within ``[s_min, s_max]``; returns the PI's
-        pressures [psi] in ``[0, p_max]`` for ``obs``, dither on the target."""
+        pressures [psi] in ``[0, p_max]`` for ``obs``, tracking the target plus
+        ``offset`` [-] (within ``[s_min, s_max]``; not kept) plus the dither."""
         target = self.target
         target[:] = np.clip(target + self.gain * self.dt * self.climb + nudge,
                             self.s_min, self.s_max)
         count = self._memory["count"]
         count += 1.0
-        self.target_slip = target + self.dither * np.sin(self.dither_step * count)
+        tracked = np.clip(target + offset, self.s_min, self.s_max)
+        self.target_slip = tracked + self.dither * np.sin(self.dither_step * count)
         return np.clip(super().pressure(obs), 0.0, self.p_max)
 
     def pressure(self, obs):

@@ -27,7 +27,8 @@ def interface_from_dict(data: dict) -> Interface:
         return SlipTargetInterface(low, high, data["p_max"], data["control_dt"], scale, history)
     if "residual_rate" in data:
         return ResidualInterface(data["residual_rate"], data["p_max"], data["control_dt"],
-                                 data["lock_slip"], scale, history)
+                                 data["lock_slip"], scale, history,
+                                 data.get("residual_offset", 0.0))
     if data.get("valve"):
         return ValveInterface(scale, history)
     return RateInterface.from_dict(data)

@@ -10,16 +10,18 @@ and two inputs of the seeker,
 
 and its action ``u`` in [-1, 1] moves the target on top of the seeker's own step::
 
-    target += gain*dt*climb + rate*dt*u,   within [s_min, lock_slip - slip_margin]
+    target += gain*dt*climb + rate*dt*u,   within [s_min, s_max = lock_slip - slip_margin]
 
-then the seeker's PI brakes to the target (plus dither). ``u = 0`` is ``peak_seeking``
+then the seeker's PI brakes to ``clip(target + offset*u, s_min, s_max)`` plus the dither
+(``offset`` 0 by default: the nudge alone). ``u = 0`` is ``peak_seeking``
 itself, so a fresh policy (SB3 starts its action mean near 0) stops as the seeker does,
 and what the agent learns is where to lead it: down at once on a slippery road, up on a
 curve whose peak lies high, and faster than the dither can tell after a surface change.
 Because the nudge moves the target, a state, its effect lasts; the seeker climbs on from
-wherever the agent puts it. The seeker runs with ``tau_mu`` 0 (the env's default; the
-policy does not know the env's observer). The interface, ``rate``, ``p_max``,
-``control_dt`` and ``lock_slip`` included, is saved with the model.
+wherever the agent puts it. The offset acts at once and is not kept: the seeker's climb,
+measured where the slip is, cancels a lasting offset, so it shapes the transients only. The seeker runs with ``tau_mu`` 0 (the env's default; the
+policy does not know the env's observer). The interface, ``rate``, ``offset``,
+``p_max``, ``control_dt`` and ``lock_slip`` included, is saved with the model.
 """
 
 from __future__ import annotations
@@ -49,11 +51,22 @@ def check_rate(rate: float) -> float:
     return float(rate)
 
 
+def check_offset(offset: float) -> float:
+    """``offset`` [-] as a float in [0, 0.5), else ``ValueError`` naming the value."""
+    if isinstance(offset, bool) or not isinstance(offset, (int, float)) or not (
+        math.isfinite(offset) and 0 <= offset < 0.5
+    ):
+        raise ValueError(f"residual_offset must be a number in [0, 0.5), got {offset!r}")
+    return float(offset)
+
+
 class SeekerResidual:
     """The seeker and the residual map of the module doc, for a batch of cars."""
 
-    def __init__(self, rate: float, p_max: float, control_dt: float, lock_slip: float) -> None:
+    def __init__(self, rate: float, p_max: float, control_dt: float, lock_slip: float,
+                 offset: float = 0.0) -> None:
         self.rate = check_rate(rate)
+        self.offset = check_offset(offset)
         self.p_max = float(p_max)
         self.dt = float(control_dt)
         config = {"p_max": self.p_max, "control_dt": self.dt, "action_mode": "pressure",
@@ -69,10 +82,12 @@ class SeekerResidual:
         return np.column_stack([target, climb]).astype(np.float32)
 
     def __call__(self, obs: np.ndarray, actions) -> np.ndarray:
-        """The env's pressure actions: the targets nudged by ``rate*dt*u``, then the PI."""
+        """The env's pressure actions: the targets nudged by ``rate*dt*u``, then the PI
+        to the target plus ``offset*u``."""
         rows = np.asarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
         u = np.clip(np.asarray(actions, dtype=np.float64).reshape(-1), -1.0, 1.0)
-        return box_action(self.seeker.track(rows, self.rate * self.dt * u), self.p_max)
+        pressure = self.seeker.track(rows, self.rate * self.dt * u, self.offset * u)
+        return box_action(pressure, self.p_max)
 
 
 class ResidualVecEnv(PressureRateVecEnv):
@@ -133,12 +148,15 @@ class ResidualInterface:
     lock_slip: float
     obs_scale: ObservationScale | None = None
     history: int = 1
+    offset: float = 0.0
 
     def __post_init__(self) -> None:
         check_rate(self.rate)
+        check_offset(self.offset)
 
     def _residual(self) -> SeekerResidual:
-        return SeekerResidual(self.rate, self.p_max, self.control_dt, self.lock_slip)
+        return SeekerResidual(self.rate, self.p_max, self.control_dt, self.lock_slip,
+                              self.offset)
 
     def wrap(self, venv) -> ResidualVecEnv:
         """The training VecEnv: ``venv`` taking residual actions."""
@@ -150,6 +168,6 @@ class ResidualInterface:
 
     def to_dict(self) -> dict:
         scale = None if self.obs_scale is None else self.obs_scale.to_dict()
-        return {"residual_rate": self.rate, "p_max": self.p_max,
+        return {"residual_rate": self.rate, "residual_offset": self.offset, "p_max": self.p_max,
                 "control_dt": self.control_dt, "lock_slip": self.lock_slip,
                 "obs_scale": scale, "history": self.history}

@@ -94,12 +94,36 @@ def test_training_wrapper_equals_the_plain_adapter_driven_by_the_same_map():
     assert finished >= 3
 
 
+def test_an_offset_moves_the_tracked_target_at_once_and_is_not_kept():
+    """With ``offset`` the PI tracks ``clip(target + offset*u)`` plus the dither, while
+    the kept target moves by ``rate*dt*u`` only (warm-up: no climb)."""
+    residual = SeekerResidual(2.0, P_MAX, DT, LOCK, offset=0.1)
+    seeker = residual.seeker
+    obs = np.tile(np.array([0.9, 0.5, 1.0, 0.1, 0.3]), (3, 1))
+    u = np.array([[1.0], [-0.5], [-1.0]])
+    residual.inputs(obs, np.ones(3, dtype=bool))
+    residual(obs, u)
+    np.testing.assert_allclose(seeker.target, 0.2 + 0.01 * u[:, 0], atol=1e-12)
+    dither = seeker.dither * np.sin(seeker.dither_step * 1.0)
+    tracked = np.clip(seeker.target + 0.1 * u[:, 0], seeker.s_min, seeker.s_max)
+    np.testing.assert_allclose(seeker.target_slip, tracked + dither, atol=1e-12)
+
+
 def test_interface_round_trip():
-    interface = ResidualInterface(1.5, 7000.0, 0.005, 0.45, None, 3)
+    interface = ResidualInterface(1.5, 7000.0, 0.005, 0.45, None, 3, offset=0.05)
     assert interface_from_dict(interface.to_dict()) == interface
+    saved = interface.to_dict()
+    saved.pop("residual_offset")  # a dict without the key: no offset
+    assert interface_from_dict(saved).offset == 0.0
 
 
 @pytest.mark.parametrize("rate", [0.0, -1.0, float("nan"), float("inf"), True, "2"])
 def test_a_bad_rate_is_refused_naming_it(rate):
     with pytest.raises(ValueError, match=r"residual_rate must be a number > 0 \[1/s\], got"):
         ResidualInterface(rate, P_MAX, DT, LOCK)
+
+
+@pytest.mark.parametrize("offset", [-0.1, 0.5, float("nan"), False])
+def test_a_bad_offset_is_refused_naming_it(offset):
+    with pytest.raises(ValueError, match=r"residual_offset must be a number in \[0, 0.5\), got"):
+        ResidualInterface(1.0, P_MAX, DT, LOCK, offset=offset)

@@ -154,12 +154,16 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     """Pop the agent-interface entries of the hyperparameters (one of ``INTERFACE_KEYS``:
     ``max_pressure_step`` for rate actions, ``slip_target: [low, high]`` for slip-target
     actions, :mod:`agents.slip_target`, ``residual_rate`` for residual actions on
-    ``peak_seeking``, :mod:`agents.residual`; and ``scale_observations``,
+    ``peak_seeking``, :mod:`agents.residual`, with its ``residual_offset``; and
+    ``scale_observations``,
     ``obs_history``) and build the interface; in the env's ``action_mode="valve"`` the
     valves pass through, seen through the scaling and history
     (:class:`agents.valve.ValveInterface`). A resumed model keeps the interface it was
     trained with (``saved``), its scaling included."""
     given = {k: params.pop(k) for k in INTERFACE_KEYS if k in params}
+    offset = params.pop("residual_offset", 0.0)
+    if offset and "residual_rate" not in given:
+        raise ValueError("residual_offset needs residual_rate (residual actions)")
     scale_obs = bool(params.pop("scale_observations", False))
     history = params.pop("obs_history", 1)
     config = resolve_config(groups[0])
@@ -187,7 +191,8 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
                                    scale, history)
     if "residual_rate" in given:
         return ResidualInterface(given["residual_rate"], config["p_max"],
-                                 config["control_dt"], config["lock_slip"], scale, history)
+                                 config["control_dt"], config["lock_slip"], scale, history,
+                                 offset)
     return RateInterface(given["max_pressure_step"], scale, history)
 
 
