@@ -12,16 +12,17 @@ and its action ``u`` in [-1, 1] moves the target on top of the seeker's own step
 
     target += gain*dt*climb + rate*dt*u,   within [s_min, s_max = lock_slip - slip_margin]
 
-then the seeker's PI brakes to ``clip(target + offset*u, s_min, s_max)`` plus the dither
-(``offset`` 0 by default: the nudge alone). ``u = 0`` is ``peak_seeking``
-itself, so a fresh policy (SB3 starts its action mean near 0) stops as the seeker does,
-and what the agent learns is where to lead it: down at once on a slippery road, up on a
-curve whose peak lies high, and faster than the dither can tell after a surface change.
+then the seeker's PI brakes to ``clip(target + offset*u, s_min, s_max)`` plus the
+dither (``offset`` 0 by default: the nudge alone). ``u = 0`` is ``peak_seeking`` itself,
+so a fresh policy (SB3 starts its action mean near 0) stops as the seeker does, and what
+the agent learns is where to lead it: down at once on a slippery road, up on a curve
+whose peak lies high, and faster than the dither can tell after a surface change.
 Because the nudge moves the target, a state, its effect lasts; the seeker climbs on from
 wherever the agent puts it. The offset acts at once and is not kept: the seeker's climb,
-measured where the slip is, cancels a lasting offset, so it shapes the transients only. The seeker runs with ``tau_mu`` 0 (the env's default; the
-policy does not know the env's observer). The interface, ``rate``, ``offset``,
-``p_max``, ``control_dt`` and ``lock_slip`` included, is saved with the model.
+measured where the slip is, cancels a lasting offset, so it shapes the transients only.
+The seeker runs with ``tau_mu`` 0 (the env's default; the policy does not know the
+env's observer). The interface, ``rate``, ``offset``, ``p_max``, ``control_dt`` and
+``lock_slip`` included, is saved with the model.
 """
 
 from __future__ import annotations
