@@ -8,6 +8,7 @@ from stable_baselines3 import PPO
 
 from agents.pressure_rate import RateInterface, RatePolicy
 from agents.pretrained import as_env_policy
+from envs.friction import surfaces
 from train.__main__ import main
 from train.evaluate import run_episode
 from train.scenarios import Scenario
@@ -116,3 +117,28 @@ def test_surface_models_train_on_every_preset_and_their_changes():
     assert burckhardt[3]["omega_noise"] == 0.03 and burckhardt[3]["observer"].tau_mu == 0.05
     assert all(c["v0"] == (15.0, 45.0) and c["theta"] == 1.0 for c in burckhardt)
     assert resolve_config(groups[4])["theta"] == (1.0, 4.0)  # the seed models' roads
+
+
+def test_held_out_surfaces_leave_the_draws_and_their_changes_use_the_nearest_kept_preset():
+    from train.train import training_groups
+
+    groups = training_groups(["burckhardt", "parameter_based"], {}, ("dry_cobblestone", "snow"))
+    draws = ["dry_asphalt", "wet_asphalt", "dry_concrete", "wet_cobblestone", "ice"]
+    assert groups[0]["surface"] == groups[3]["surface"] == draws
+    # snow's peak friction at 20 m/s, 0.127, is nearer ice's (0.034) than wet cobblestone's
+    # (0.255), the nearest kept presets
+    assert groups[1]["surface"] == [(0.0, "dry_asphalt"), (25.0, "ice")]
+    assert groups[2]["surface"] == [(0.0, "ice"), (15.0, "dry_asphalt")]
+    assert training_groups(["burckhardt"], {})[0]["surface"] == list(surfaces("burckhardt"))
+
+
+@pytest.mark.parametrize("held, match", [
+    (["dry"], "are not presets of the surface models trained on"),
+    (["dry_asphalt", "wet_asphalt", "dry_concrete", "dry_cobblestone", "wet_cobblestone",
+      "snow", "ice"], "holds out every preset of 'burckhardt'"),
+])
+def test_bad_held_out_surfaces_give_one_clear_line(tmp_path, capsys, held, match):
+    argv = ["train", "--algo", "ppo", "--timesteps", "10", "--models", "burckhardt",
+            "--hold-out-surfaces", *held, "--out", str(tmp_path / "x")]
+    assert main(argv) == 2
+    assert match in capsys.readouterr().err

@@ -31,6 +31,8 @@ def main(argv=None) -> int:
     tr.add_argument("--config", type=Path, help="hyperparameter YAML (default: shipped)")
     tr.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE")
     tr.add_argument("--models", nargs="+", help="friction models to train on (default: all)")
+    tr.add_argument("--hold-out-surfaces", nargs="+", default=[], metavar="PRESET",
+                    help="surface presets not trained on (changes use the nearest kept one)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--timesteps", type=int, required=True)
     tr.add_argument("--out", type=Path, required=True)
@@ -108,7 +110,8 @@ def main(argv=None) -> int:
                          env_kwargs=parse_env_kwargs(args.env_kwargs),
                          models=args.models or BUILTIN_MODELS, resume=args.resume,
                          checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq,
-                         torch_threads=args.torch_threads, overwrite=args.overwrite)
+                         torch_threads=args.torch_threads, overwrite=args.overwrite,
+                         held_out=tuple(args.hold_out_surfaces))
             print(f"saved {path}")
     except (ValueError, TypeError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -2,6 +2,7 @@
 
     python -m train train --algo ppo --seed 0 --timesteps 2000000 --out runs/ppo_s0
         [--config FILE] [--env-kwargs key=value ...] [--models m1 m2] [--resume CKPT]
+        [--hold-out-surfaces preset ...]
 
 Hyperparameters come from ``train/hyperparams/<algo>.yml`` (or ``--config``), keyed by
 env id with a ``default`` entry (rl-baselines3-zoo style). Training is randomised over
@@ -48,7 +49,7 @@ from agents.slip_target import SlipTargetInterface
 from agents.valve import ValveInterface
 from envs import ENV_ID
 from envs.config import resolve_config
-from envs.friction import FRICTION_MODELS, SEED_MODELS, surfaces
+from envs.friction import FRICTION_MODELS, SEED_MODELS, make_friction_model, surfaces
 
 from . import progress
 from .warm_start import warm_start
@@ -67,11 +68,24 @@ ROADS = {
 SURFACE_CHANGES = {"burckhardt": ("dry_asphalt", "snow"), "magic_formula": ("dry", "snow")}
 
 
-def surface_roads(model: str) -> dict[str, dict]:
+def surface_roads(model: str, held_out=()) -> dict[str, dict]:
     """The training roads of surface model ``model`` (``SURFACE_CHANGES`` names its two
-    presets of the changes; every preset is drawn in the others)."""
-    grip, slippery = SURFACE_CHANGES[model]
-    every = list(surfaces(model))
+    presets of the changes; every preset is drawn in the others). Presets in
+    ``held_out`` are never trained on: they leave the draws, and a change to or from one
+    uses instead the kept preset whose peak friction (20 m/s) is nearest to it."""
+    every = [p for p in surfaces(model) if p not in held_out]
+    if not every:
+        raise ValueError(f"--hold-out-surfaces holds out every preset of {model!r}; keep one "
+                         f"of {list(surfaces(model))}")
+
+    def kept(preset: str) -> str:
+        if preset not in held_out:
+            return preset
+        peak = {p: make_friction_model(model, surface=p).peak(20.0, 1.0)[1]
+                for p in surfaces(model)}
+        return min(every, key=lambda p: abs(peak[p] - peak[preset]))
+
+    grip, slippery = (kept(p) for p in SURFACE_CHANGES[model])
     return {
         "presets": {"theta": 1.0, "surface": every},
         "grip_to_slippery": {"theta": 1.0, "surface": [(0.0, grip), (25.0, slippery)]},
@@ -105,11 +119,18 @@ def parse_env_kwargs(pairs: list[str]) -> dict:
     return out
 
 
-def training_groups(models, env_kwargs: dict) -> list[dict]:
-    """The env configs trained on (module docstring); ``env_kwargs`` override them."""
+def training_groups(models, env_kwargs: dict, held_out=()) -> list[dict]:
+    """The env configs trained on (module docstring); ``env_kwargs`` override them;
+    ``held_out``: surface presets not trained on (:func:`surface_roads`), each a preset
+    of one of the surface models in ``models``."""
+    presets = {p for m in models if m in SURFACE_CHANGES for p in surfaces(m)}
+    unknown = [p for p in held_out if p not in presets]
+    if unknown:
+        raise ValueError(f"--hold-out-surfaces: {unknown} are not presets of the surface "
+                         f"models trained on; valid: {sorted(presets)}")
     groups = []
     for model in models:
-        roads = surface_roads(model) if model in SURFACE_CHANGES else ROADS
+        roads = surface_roads(model, held_out) if model in SURFACE_CHANGES else ROADS
         for road in roads.values():
             groups.append({"friction_model": model, "v0": (20.0, 40.0), **road, **env_kwargs})
     return groups
@@ -266,12 +287,13 @@ def prepare_out(out: Path, resume: Path | None, overwrite: bool) -> None:
 def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None = None,
           env_kwargs: dict | None = None, models=SEED_MODELS, resume: Path | None = None,
           checkpoint_freq: int = 100_000, eval_freq: int = 100_000,
-          n_eval_episodes: int = 12, torch_threads: int = 1, overwrite: bool = False) -> Path:
+          n_eval_episodes: int = 12, torch_threads: int = 1, overwrite: bool = False,
+          held_out=()) -> Path:
     """Train (or resume) and return the path of the final model. ``torch_threads``: 1 by
     default, which is both the fastest for these small networks on a few cores and
     bit-reproducible for a given seed. A non-empty ``out`` is refused unless ``resume``
-    or ``overwrite`` (:func:`prepare_out`). Phases and progress go to stderr
-    (:mod:`train.progress`)."""
+    or ``overwrite`` (:func:`prepare_out`). ``held_out``: surface presets never trained
+    on (:func:`surface_roads`). Phases and progress go to stderr (:mod:`train.progress`)."""
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
@@ -290,7 +312,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     params = load_hyperparams(algo, config)
     env_kwargs = {**params.pop("env_kwargs", {}), **(env_kwargs or {})}
     resolve_config(env_kwargs)  # the YAML's entries are checked like --env-kwargs
-    groups = training_groups(models, env_kwargs)
+    groups = training_groups(models, env_kwargs, held_out)
     n_envs = int(params.pop("n_envs", 8))
     cls = getattr(sb3, algo.upper())
     model = None
@@ -313,6 +335,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     (out / "run.json").write_text(json.dumps({
         "algo": algo, "seed": seed, "timesteps": timesteps, "hyperparams": params,
         "n_envs": n_envs, "groups": groups, "models": list(models),
+        "held_out_surfaces": list(held_out),
         "rate_interface": None if interface is None else interface.to_dict(),
         "argv": sys.argv, "resume": str(resume) if resume else None,
         "version": version("abs-smo-gym"),
