@@ -9,7 +9,7 @@ import envs
 from agents import load_pretrained, pretrained_names
 from agents.pretrained import pretrained_card
 from train.evaluate import run_episode, unique_labels
-from train.scenarios import get_suite
+from train.scenarios import Scenario, get_suite
 
 
 def test_the_ppo_policy_is_shipped_with_its_card():
@@ -45,6 +45,17 @@ def test_shipped_policy_beats_full_pressure_without_locking(scenario):
     assert learned["stopping_distance_m"] < full["stopping_distance_m"]
     assert learned["locked_fraction"] < 0.01 < full["locked_fraction"]
     assert learned["distance_ratio"] < 1.1  # within 10 % of the ABS ideal
+
+
+@pytest.mark.parametrize("name", pretrained_names())
+def test_every_shipped_policy_beats_slip_tracking_on_a_dry_cobblestone_stop(name):
+    """Dry cobblestone (peak slip 0.40) from 20 m/s, where the fixed target 0.2 stops at
+    1.155 of the ideal: the shipped policy is at least 5 % shorter."""
+    scenario = Scenario("cobblestone", "burckhardt", 1.0, 20.0, surface="dry_cobblestone")
+    learned, _ = run_episode(f"pretrained:{name}", scenario, seed=0)
+    fixed, _ = run_episode("slip_tracking", scenario, seed=0)
+    assert fixed["distance_ratio"] == pytest.approx(1.155, abs=1e-3)
+    assert learned["stopping_distance_m"] < 0.95 * fixed["stopping_distance_m"]
 
 
 def test_card_figures_are_what_the_suite_gives_for_one_scenario():
