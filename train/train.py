@@ -176,13 +176,12 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     ``max_pressure_step`` for rate actions, ``slip_target: [low, high]`` for slip-target
     actions, :mod:`agents.slip_target`, ``residual_rate`` for residual actions on
     ``peak_seeking``, :mod:`agents.residual`, with its ``residual_offset``; and
-    ``scale_observations``,
-    ``obs_history``) and build the interface; in the env's ``action_mode="valve"`` the
-    valves pass through, seen through the scaling and history
-    (:class:`agents.valve.ValveInterface`). A resumed model keeps the interface it was
-    trained with (``saved``), its scaling included."""
-    given = {k: params.pop(k) for k in INTERFACE_KEYS if k in params}
-    offset = params.pop("residual_offset", 0.0)
+    ``scale_observations``, ``obs_history``; None is absent) and build the interface. In
+    the env's ``action_mode="valve"`` the valves pass through, seen through the scaling
+    and history (:class:`agents.valve.ValveInterface`). A resumed model keeps the
+    interface it was trained with (``saved``), its scaling included."""
+    given = {k: v for k in INTERFACE_KEYS if (v := params.pop(k, None)) is not None}
+    offset = params.pop("residual_offset", None) or 0.0
     if offset and "residual_rate" not in given:
         raise ValueError("residual_offset needs residual_rate (residual actions)")
     scale_obs = bool(params.pop("scale_observations", False))
