@@ -215,12 +215,17 @@ class PeakTrackingOracle(SlipTracking):
             out[rows] = np.interp(v[rows], self._SPEEDS, self._targets[key])
         return out
 
-    def pressure(self, obs):
+    def cars_best_slip(self) -> np.ndarray:
+        """:meth:`best_slip` of every car of the env the oracle was made with, now."""
         sim = _simulator(self.env)
+        surface = isinstance(sim.model, SurfaceFrictionModel)
+        return self.best_slip(sim.model, sim.v, sim.theta,
+                              sim.surface_params if surface else None)
+
+    def pressure(self, obs):
         target = self._rows("target", obs.shape[0], np.nan)
         fresh = np.isnan(target)
-        surface = isinstance(sim.model, SurfaceFrictionModel)
-        best = self.best_slip(sim.model, sim.v, sim.theta, sim.surface_params if surface else None)
+        best = self.cars_best_slip()
         target[fresh] = np.minimum(best[fresh], self.START)
         step = self.target_rate * self.dt
         target += np.clip(best - target, -step, step)

@@ -14,6 +14,8 @@ Then, by plain regression on what was recorded,
 
 PPO then starts from the baseline's behaviour and a value function that knows it,
 instead of from a random policy whose first stops lock the wheel or barely brake.
+Residual actions (:mod:`agents.residual`) take the nudge towards
+``peak_tracking_oracle``'s true best slip as the expert's action (:func:`_expert`).
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from agents.controllers import PeakTrackingOracle, make_controller
 from agents.pressure_rate import RateInterface
 from agents.residual import ResidualInterface
 from envs.actions import rate_action
-from envs.friction import SurfaceFrictionModel
 from envs.readout import OBS_PRESSURE
 
 from . import progress
@@ -60,7 +61,8 @@ def _expert(controller: str, groups_env, env, interface):
 
         u = clip((s_best - target - gain*dt*climb) / (rate*dt), -1, 1)
 
-    (``controller="peak_tracking_oracle"``; ``"peak_seeking"`` is ``u = 0``)."""
+    (``controller="peak_tracking_oracle"``; with a ``residual_offset`` the same ``u``
+    offsets the tracked target too); ``"peak_seeking"`` is ``u = 0``."""
     if isinstance(interface, RateInterface):
         pi = make_controller(controller, groups_env.groups[0])  # p_max, control_dt: shared
 
@@ -79,9 +81,7 @@ def _expert(controller: str, groups_env, env, interface):
     def nudge(raw, dones):
         if controller == "peak_seeking":
             return np.zeros((raw.shape[0], 1))
-        best = np.concatenate([o.best_slip(g.simulator.model, g.simulator.v, g.simulator.theta,
-                                           _records(g.simulator))
-                               for o, g in zip(oracles, groups_env.groups, strict=True)])
+        best = np.concatenate([oracle.cars_best_slip() for oracle in oracles])
         best = np.minimum(best, seeker.s_max)
         own = seeker.gain * seeker.dt * seeker.climb
         return np.clip((best - seeker.target - own) / step, -1.0, 1.0)[:, None]
@@ -90,10 +90,6 @@ def _expert(controller: str, groups_env, env, interface):
 
 
 RESIDUAL_EXPERTS = ("peak_tracking_oracle", "peak_seeking")
-
-
-def _records(sim):
-    return sim.surface_params if isinstance(sim.model, SurfaceFrictionModel) else None
 
 
 def discounted_returns(rewards: np.ndarray, dones: np.ndarray, gamma: float,
