@@ -35,13 +35,20 @@ from envs.actions import MODE_PRESSURE_RATE, box_action, commands
 from envs.readout import OBS_PRESSURE
 
 
+def check_number(name: str, value, ok, allowed: str) -> float:
+    """``value`` as a float when it is a finite number (not a bool) with ``ok(value)``,
+    else ``ValueError``: ``"<name> must be <allowed>, got <value>"``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+        math.isfinite(value) and ok(value)
+    ):
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return float(value)
+
+
 def check_max_step(max_step: float) -> float:
     """``max_step`` as a float in (0, 1], else ``ValueError`` naming the value."""
-    if isinstance(max_step, bool) or not isinstance(max_step, (int, float)) or not (
-        math.isfinite(max_step) and 0 < max_step <= 1
-    ):
-        raise ValueError(f"max_pressure_step must be a number in (0, 1], got {max_step!r}")
-    return float(max_step)
+    return check_number("max_pressure_step", max_step, lambda x: 0 < x <= 1,
+                        "a number in (0, 1]")
 
 
 def pressure_action(observation: np.ndarray, rate: np.ndarray, max_step: float) -> np.ndarray:

@@ -27,7 +27,6 @@ env's observer). The interface, ``rate``, ``offset``, ``p_max``, ``control_dt`` 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -37,7 +36,7 @@ from envs.actions import box_action
 from observer.params import ObserverParams
 
 from .controllers import PeakSeeking
-from .pressure_rate import ObservationScale, PressureRateVecEnv, RatePolicy
+from .pressure_rate import ObservationScale, PressureRateVecEnv, RatePolicy, check_number
 
 TARGET_CENTER, TARGET_SPREAD = 0.2, 0.1  # [-] the seeker_target input's affine map
 INPUTS = ("seeker_target", "seeker_climb")  # what the agent sees besides the observation
@@ -45,20 +44,13 @@ INPUTS = ("seeker_target", "seeker_climb")  # what the agent sees besides the ob
 
 def check_rate(rate: float) -> float:
     """``rate`` [1/s] as a float > 0, else ``ValueError`` naming the value."""
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (
-        math.isfinite(rate) and rate > 0
-    ):
-        raise ValueError(f"residual_rate must be a number > 0 [1/s], got {rate!r}")
-    return float(rate)
+    return check_number("residual_rate", rate, lambda x: x > 0, "a number > 0 [1/s]")
 
 
 def check_offset(offset: float) -> float:
     """``offset`` [-] as a float in [0, 0.5), else ``ValueError`` naming the value."""
-    if isinstance(offset, bool) or not isinstance(offset, (int, float)) or not (
-        math.isfinite(offset) and 0 <= offset < 0.5
-    ):
-        raise ValueError(f"residual_offset must be a number in [0, 0.5), got {offset!r}")
-    return float(offset)
+    return check_number("residual_offset", offset, lambda x: 0 <= x < 0.5,
+                        "a number in [0, 0.5)")
 
 
 class SeekerResidual:
