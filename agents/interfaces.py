@@ -28,7 +28,8 @@ def interface_from_dict(data: dict) -> Interface:
     if "residual_rate" in data:
         return ResidualInterface(data["residual_rate"], data["p_max"], data["control_dt"],
                                  data["lock_slip"], scale, history,
-                                 data.get("residual_offset", 0.0))
+                                 data.get("residual_offset", 0.0),
+                                 data.get("valve_steps"))
     if data.get("valve"):
         return ValveInterface(scale, history)
     return RateInterface.from_dict(data)

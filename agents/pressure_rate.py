@@ -195,6 +195,8 @@ class RatePolicy:
     in training (scaling, history: cleared where ``episode_start`` is True or by
     :meth:`reset`) and returns pressure actions."""
 
+    action_mode = "pressure"  # the env's action mode its actions are for (envs.actions)
+
     def __init__(self, model, max_step: float, obs_scale: ObservationScale | None = None,
                  history: int = 1) -> None:
         self.model = model

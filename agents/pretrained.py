@@ -103,9 +103,11 @@ def pretrained_card(name: str) -> dict:
 
 
 def load_pretrained(name: str = "ppo"):
-    """A shipped policy, ready for ``QuarterCarBraking-v0`` (default config): an object
-    with SB3's ``predict(observation, state=None, episode_start=None,
-    deterministic=True)`` returning pressure actions, for one observation or a batch."""
+    """A shipped policy, ready for ``QuarterCarBraking-v0``: an object with SB3's
+    ``predict(observation, state=None, episode_start=None, deterministic=True)``, for one
+    observation or a batch, returning the actions of its ``action_mode`` (the card's
+    too): pressure actions for the default config, valve actions for an env made with
+    ``action_mode="valve", actuator="hydraulic"`` (``"ppo_valve"``)."""
     pretrained_card(name)  # the shipped policy exists, with its card
     return as_env_policy(load_sb3_model(_path(name, ".zip")))
 

@@ -21,8 +21,17 @@ Because the nudge moves the target, a state, its effect lasts; the seeker climbs
 wherever the agent puts it. The offset acts at once and is not kept: the seeker's climb,
 measured where the slip is, cancels a lasting offset, so it shapes the transients only.
 The seeker runs with ``tau_mu`` 0 (the env's default; the policy does not know the
-env's observer). The interface, ``rate``, ``offset``, ``p_max``, ``control_dt`` and
-``lock_slip`` included, is saved with the model.
+env's observer).
+
+On the valves (the env's ``action_mode="valve"``, :mod:`envs.actions`) the residual is
+discrete, for a categorical head: the agent's action ``a`` in ``Discrete(3)`` is
+``u = a - 1`` (0 lowers the target, 1 is the seeker's own, 2 raises it), and the seeker's
+pressure goes to the valves through the env's pressure-to-valve map
+(:func:`envs.actions.valve_action`, with a period's build and dump ``valve_steps``
+[psi]). ``a = 1`` is ``peak_seeking`` in the valve mode to the bit.
+
+The interface, ``rate``, ``offset``, ``p_max``, ``control_dt``, ``lock_slip`` and
+``valve_steps`` included, is saved with the model.
 """
 
 from __future__ import annotations
@@ -32,7 +41,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from envs.actions import box_action
+from envs.actions import VALVE_HOLD, box_action, check_valves, valve_action
+from envs.readout import OBS_PRESSURE
 from observer.params import ObserverParams
 
 from .controllers import PeakSeeking
@@ -53,13 +63,26 @@ def check_offset(offset: float) -> float:
                         "a number in [0, 0.5)")
 
 
+def check_valve_steps(valve_steps) -> tuple[float, float] | None:
+    """``valve_steps`` (a period's build and dump [psi], both > 0) as a float pair, or
+    None; else ``ValueError`` naming the value."""
+    if valve_steps is None:
+        return None
+    if isinstance(valve_steps, (list, tuple)) and len(valve_steps) == 2:
+        return tuple(check_number("valve_steps", x, lambda v: v > 0, "two numbers > 0 [psi]")
+                     for x in valve_steps)
+    raise ValueError(f"valve_steps must be two numbers > 0 [psi], got {valve_steps!r}")
+
+
 class SeekerResidual:
-    """The seeker and the residual map of the module doc, for a batch of cars."""
+    """The seeker and the residual map of the module doc, for a batch of cars; on the
+    valves when ``valve_steps`` (build, dump [psi per period]) is given."""
 
     def __init__(self, rate: float, p_max: float, control_dt: float, lock_slip: float,
-                 offset: float = 0.0) -> None:
+                 offset: float = 0.0, valve_steps=None) -> None:
         self.rate = check_rate(rate)
         self.offset = check_offset(offset)
+        self.valve_steps = check_valve_steps(valve_steps)
         self.p_max = float(p_max)
         self.dt = float(control_dt)
         config = {"p_max": self.p_max, "control_dt": self.dt, "action_mode": "pressure",
@@ -75,12 +98,19 @@ class SeekerResidual:
         return np.column_stack([target, climb]).astype(np.float32)
 
     def __call__(self, obs: np.ndarray, actions) -> np.ndarray:
-        """The env's pressure actions: the targets nudged by ``rate*dt*u``, then the PI
-        to the target plus ``offset*u``."""
+        """The env's actions: the targets nudged by ``rate*dt*u``, then the PI to the
+        target plus ``offset*u``, as pressure actions or, on the valves, valve actions."""
         rows = np.asarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
-        u = np.clip(np.asarray(actions, dtype=np.float64).reshape(-1), -1.0, 1.0)
+        u = np.asarray(actions, dtype=np.float64).reshape(-1)
+        if self.valve_steps is None:
+            u = np.clip(u, -1.0, 1.0)
+        else:
+            check_valves(u[:, None])
+            u = u - VALVE_HOLD
         pressure = self.seeker.track(rows, self.rate * self.dt * u, self.offset * u)
-        return box_action(pressure, self.p_max)
+        if self.valve_steps is None:
+            return box_action(pressure, self.p_max)
+        return valve_action(pressure, rows[:, OBS_PRESSURE] * self.p_max, *self.valve_steps)
 
 
 class ResidualVecEnv(PressureRateVecEnv):
@@ -123,6 +153,11 @@ class ResidualPolicy(RatePolicy):
         super().__init__(model, 1.0, obs_scale, history)
         self.residual = residual
 
+    @property
+    def action_mode(self) -> str:
+        """The env's action mode its actions are for: ``"valve"`` on the valves."""
+        return "pressure" if self.residual.valve_steps is None else "valve"
+
     def network_input(self, rows, seen, starts):
         return np.concatenate([seen, self.residual.inputs(rows, starts)], axis=1)
 
@@ -142,14 +177,16 @@ class ResidualInterface:
     obs_scale: ObservationScale | None = None
     history: int = 1
     offset: float = 0.0
+    valve_steps: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         check_rate(self.rate)
         check_offset(self.offset)
+        object.__setattr__(self, "valve_steps", check_valve_steps(self.valve_steps))
 
     def _residual(self) -> SeekerResidual:
         return SeekerResidual(self.rate, self.p_max, self.control_dt, self.lock_slip,
-                              self.offset)
+                              self.offset, self.valve_steps)
 
     def wrap(self, venv) -> ResidualVecEnv:
         """The training VecEnv: ``venv`` taking residual actions."""
@@ -163,4 +200,5 @@ class ResidualInterface:
         scale = None if self.obs_scale is None else self.obs_scale.to_dict()
         return {"residual_rate": self.rate, "residual_offset": self.offset, "p_max": self.p_max,
                 "control_dt": self.control_dt, "lock_slip": self.lock_slip,
-                "obs_scale": scale, "history": self.history}
+                "obs_scale": scale, "history": self.history,
+                "valve_steps": None if self.valve_steps is None else list(self.valve_steps)}

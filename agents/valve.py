@@ -34,6 +34,8 @@ class ValveVecEnv(PressureRateVecEnv):
 class ValvePolicy(RatePolicy):
     """An SB3 model trained on valve actions, as a policy of a valve-mode env."""
 
+    action_mode = "valve"
+
     def __init__(self, model, obs_scale=None, history: int = 1):
         super().__init__(model, 1.0, obs_scale, history)
 

@@ -1,14 +1,21 @@
 """PPO training throughput on the batched adapter against SB3's ``DummyVecEnv``, in one
-run.
+run, and where the wall-clock goes.
 
-Both runs train the shipped PPO setup (``train/hyperparams/ppo.yml``: its cars, groups,
-rate actions, scaling and history) for the same number of steps from the same seed; the
-only difference is the VecEnv under the rate wrapper: :class:`MixedBrakingVecEnv` (one
-compiled call per group and step) or ``DummyVecEnv`` of ``gymnasium.make`` single envs.
-Prints environment steps per second, the ratio, and the share of wall-clock spent in
-the environment (reset and step calls, timed by a wrapper) against the learner.
+Both runs train one PPO setup (``--config``, default ``train/hyperparams/ppo.yml``; the
+shipped policy's is ``train/hyperparams/experiments/ppo_residual.yml``: its cars, groups,
+agent interface, scaling and history) on ``--models`` (default: all five) for the same
+number of steps from the same seed; the only difference is the VecEnv under the agent
+interface: :class:`MixedBrakingVecEnv` (one compiled call per group and step) or
+``DummyVecEnv`` of ``gymnasium.make`` single envs. Prints environment steps per second,
+the ratio, and the shares of the wall-clock spent in the environment (its reset and
+step calls, timed by a wrapper) and in the agent interface (the wrapper in front of it:
+scaling, history, the seeker of residual actions); the learner has the rest.
+``--set KEY=VALUE`` overrides hyperparameters (YAML values), to measure learner-side
+settings such as ``n_epochs=5``; the minibatch grows with ``--n-envs`` unless
+``batch_size`` is set.
 
     python benchmarks/bench_training.py [--rollouts 4] [--n-envs 48 192]
+        [--config PATH] [--models NAME ...] [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -17,12 +24,16 @@ import argparse
 import time
 
 import gymnasium as gym
+import yaml
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
 import envs
-from envs.friction import SEED_MODELS
-from train.train import load_hyperparams, make_env, rate_interface, training_groups
+from envs.friction import SEED_MODELS, SURFACE_MODELS
+from train.train import (HYPERPARAMS_DIR, load_hyperparams, make_env, rate_interface,
+                         training_groups)
+
+ALL_MODELS = (*SEED_MODELS, *SURFACE_MODELS)
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -59,44 +70,61 @@ def dummy_env(groups: list[dict], n_envs: int, seed: int) -> DummyVecEnv:
     return env
 
 
-def run(kind: str, rollouts: int, n_envs: int | None = None, seed: int = 0) -> dict:
-    params = load_hyperparams("ppo")
-    groups = training_groups(SEED_MODELS, params.pop("env_kwargs", {}))
+def run(kind: str, rollouts: int, n_envs: int | None = None, seed: int = 0,
+        config=None, models=ALL_MODELS, overrides=None) -> dict:
+    params = {**load_hyperparams("ppo", config), **(overrides or {})}
+    groups = training_groups(models, params.pop("env_kwargs", {}))
     yaml_envs = params.pop("n_envs")
     n_envs = yaml_envs if n_envs is None else n_envs
-    params["batch_size"] = params["batch_size"] * n_envs // yaml_envs  # same minibatch count
+    if "batch_size" not in (overrides or {}):  # the same minibatch count as the YAML's
+        params["batch_size"] = params["batch_size"] * n_envs // yaml_envs
     policy = params.pop("policy")
     interface = rate_interface(params, groups, n_envs, seed)
     params.pop("warm_start", None)  # a one-off fit before training: not throughput
     base = make_env(groups, n_envs, seed) if kind == "batched" else dummy_env(groups, n_envs,
                                                                               seed)
     timed = TimedVecEnv(base)
-    env = timed if interface is None else interface.wrap(timed)
-    model = PPO(policy, env, seed=seed, device="cpu", verbose=0, **params)
-    steps = rollouts * params["n_steps"] * env.num_envs
-    model.learn(params["n_steps"] * env.num_envs)  # warm-up: compilation, first allocations
-    timed.seconds = 0.0
+    outer = TimedVecEnv(timed if interface is None else interface.wrap(timed))
+    model = PPO(policy, outer, seed=seed, device="cpu", verbose=0, **params)
+    steps = rollouts * params["n_steps"] * outer.num_envs
+    model.learn(params["n_steps"] * outer.num_envs)  # warm-up: compilation, allocations
+    timed.seconds = outer.seconds = 0.0
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
-    return {"kind": kind, "n_envs": env.num_envs, "steps": steps, "wall_s": wall,
-            "steps_per_s": steps / wall, "env_share": timed.seconds / wall}
+    return {"kind": kind, "n_envs": outer.num_envs, "steps": steps, "wall_s": wall,
+            "steps_per_s": steps / wall, "env_share": timed.seconds / wall,
+            "interface_share": (outer.seconds - timed.seconds) / wall}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--rollouts", type=int, default=4)
-    parser.add_argument("--n-envs", type=int, nargs="+", default=[48],
-                        help="cars (default: the YAML's 48); more show how the gap grows")
+    parser.add_argument("--n-envs", type=int, nargs="+", default=[None],
+                        help="cars (default: the YAML's); more show how the gap grows")
+    parser.add_argument("--config", default=str(HYPERPARAMS_DIR / "ppo.yml"),
+                        help="the PPO hyperparameter YAML (default: %(default)s)")
+    parser.add_argument("--models", nargs="+", default=list(ALL_MODELS))
+    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                        help="hyperparameter overrides, YAML values (n_epochs=5)")
     args = parser.parse_args()
+    overrides = {}
+    for pair in args.set:
+        if "=" not in pair:
+            parser.error(f"--set entries must be KEY=VALUE, got {pair!r}")
+        key, value = pair.split("=", 1)
+        overrides[key] = yaml.safe_load(value)
+    print(f"{args.config} on {' '.join(args.models)} {' '.join(args.set)}")
     print(f"{'vec env':<10} {'cars':>5} {'steps':>8} {'wall [s]':>9} {'steps/s':>9} "
-          f"{'env share':>10}")
+          f"{'env share':>10} {'interface':>10}")
     for n in args.n_envs:
-        rows = [run("batched", args.rollouts, n), run("dummy", args.rollouts, n)]
+        rows = [run(kind, args.rollouts, n, config=args.config, models=args.models,
+                    overrides=overrides) for kind in ("batched", "dummy")]
         for r in rows:
             print(f"{r['kind']:<10} {r['n_envs']:>5} {r['steps']:>8} {r['wall_s']:>9.1f} "
-                  f"{r['steps_per_s']:>9.0f} {r['env_share']:>9.0%}")
-        print(f"  {n} cars: batched / DummyVecEnv training throughput "
+                  f"{r['steps_per_s']:>9.0f} {r['env_share']:>9.0%} "
+                  f"{r['interface_share']:>9.0%}")
+        print(f"  {rows[0]['n_envs']} cars: batched / DummyVecEnv training throughput "
               f"{rows[0]['steps_per_s'] / rows[1]['steps_per_s']:.2f} x")
 
 

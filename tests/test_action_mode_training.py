@@ -1,7 +1,8 @@
 """A real short PPO run in every action the agent can take (the env's pressure, pressure
 rate and valve modes; slip targets and residuals on peak_seeking in front of the
-pressure mode): it trains, saves, reloads through its saved interface and brakes a stop
-of the env in its mode (a barely trained valve policy may not stop in the time limit)."""
+pressure mode; residuals on peak_seeking on the valves): it trains, saves, reloads
+through its saved interface and brakes a stop of the env in its mode (a barely trained
+valve policy may not stop in the time limit)."""
 
 import numpy as np
 import pytest
@@ -29,6 +30,10 @@ SETUPS = {  # name: (YAML lines, scenario action mode, interface type saved)
     "residual": ("residual_rate: 1.0\n  obs_history: 2\n"
                  "  warm_start: {controller: peak_tracking_oracle, steps: 50, epochs: 1}",
                  "pressure", "ResidualInterface"),
+    "valve_residual": ("env_kwargs: {action_mode: valve, actuator: hydraulic}\n"
+                       "  residual_rate: 0.1\n  residual_offset: 0.05\n"
+                       "  warm_start: {controller: peak_seeking, steps: 50, epochs: 1}",
+                       "valve", "ResidualInterface"),
 }
 
 

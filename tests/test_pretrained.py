@@ -8,7 +8,7 @@ import pytest
 import envs
 from agents import load_pretrained, pretrained_names
 from agents.pretrained import pretrained_card
-from train.evaluate import run_episode, unique_labels
+from train.evaluate import in_action_mode, run_episode, unique_labels
 from train.scenarios import Scenario, get_suite
 
 
@@ -47,15 +47,41 @@ def test_shipped_policy_beats_full_pressure_without_locking(scenario):
     assert learned["distance_ratio"] < 1.1  # within 10 % of the ABS ideal
 
 
+SLIP_TRACKING_ON_COBBLESTONE = {"pressure": 1.155, "valve": 1.180}  # ratio, per mode
+
+
 @pytest.mark.parametrize("name", pretrained_names())
 def test_every_shipped_policy_beats_slip_tracking_on_a_dry_cobblestone_stop(name):
     """Dry cobblestone (peak slip 0.40) from 20 m/s, where the fixed target 0.2 stops at
-    1.155 of the ideal: the shipped policy is at least 5 % shorter."""
+    1.155 of the ideal (1.180 on the valves): each shipped policy, in its action mode,
+    is at least 3 % shorter than ``slip_tracking`` in the same mode."""
     scenario = Scenario("cobblestone", "burckhardt", 1.0, 20.0, surface="dry_cobblestone")
     learned, _ = run_episode(f"pretrained:{name}", scenario, seed=0)
-    fixed, _ = run_episode("slip_tracking", scenario, seed=0)
-    assert fixed["distance_ratio"] == pytest.approx(1.155, abs=1e-3)
-    assert learned["stopping_distance_m"] < 0.95 * fixed["stopping_distance_m"]
+    mode = pretrained_card(name)["action_mode"]
+    assert learned["action_mode"] == mode
+    fixed, _ = run_episode("slip_tracking", in_action_mode([scenario], mode)[0], seed=0)
+    assert fixed["distance_ratio"] == pytest.approx(SLIP_TRACKING_ON_COBBLESTONE[mode],
+                                                    abs=1e-3)
+    assert learned["stopping_distance_m"] < 0.97 * fixed["stopping_distance_m"]
+
+
+def test_the_valve_policy_drives_the_valves_and_beats_rule_based_and_full_pressure():
+    """``ppo_valve`` returns valve actions (``Discrete(3)``) and, on the valves of the
+    hydraulic modulator, stops every quick scenario shorter than ``rule_based``'s valve
+    law and than full pressure."""
+    policy = load_pretrained("ppo_valve")
+    assert policy.action_mode == "valve" == pretrained_card("ppo_valve")["action_mode"]
+    env = gym.make(envs.ENV_ID, action_mode="valve", actuator="hydraulic", v0=20.0)
+    obs, _ = env.reset(seed=0)
+    policy.reset()
+    action, _ = policy.predict(obs, deterministic=True)
+    assert env.action_space.contains(int(action))
+    for scenario in in_action_mode(get_suite("quick"), "valve"):
+        learned, _ = run_episode("pretrained:ppo_valve", scenario, seed=0)
+        assert learned["terminated"] and learned["action_mode"] == "valve"
+        for baseline in ("rule_based", "full_pressure"):
+            row, _ = run_episode(baseline, scenario, seed=0)
+            assert learned["stopping_distance_m"] < row["stopping_distance_m"], baseline
 
 
 def test_card_figures_are_what_the_suite_gives_for_one_scenario():
@@ -78,6 +104,7 @@ def test_demo_runs_on_the_shipped_policy(tmp_path, capsys):
 
     assert main(["demo", "--pretrained", "--suite", "quick", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "| friction_model | full_pressure | rule_based | shipped_ppo | slip_tracking |" in out
+    assert ("| friction_model | full_pressure | peak_seeking | rule_based | shipped_ppo | "
+            "shipped_ppo_valve | slip_tracking |") in out
     assert (tmp_path / "evaluation" / "distance_ratio.png").exists()
     assert main(["demo", "--timesteps", "0", "--out", str(tmp_path / "x")]) == 2

@@ -87,6 +87,15 @@ SHORT_FORMS = {
     "surfaces --action-mode valve --out runs/eval_valve":
         "python -m train evaluate --policy runs/ppo_valve/final_model.zip rule_based --suite "
         "quick --action-mode valve --out runs/eval_valve --no-plots",
+    "python -m train train --algo ppo --config train/hyperparams/experiments/"
+    "ppo_valve_residual.yml --seed 0 --timesteps 1500000 --out runs/ppo_valve_residual":
+        "python -m train train --algo ppo --config "
+        f"{ROOT / 'train/hyperparams/experiments/ppo_valve_residual.yml'} --models "
+        "parameter_based --seed 0 --timesteps 2000 --out runs/ppo_valve_residual",
+    "python -m train evaluate --policy pretrained:ppo_valve rule_based slip_tracking "
+    "peak_seeking --suite standard --action-mode valve --out runs/eval_ppo_valve":
+        "python -m train evaluate --policy pretrained:ppo_valve rule_based --suite quick "
+        "--action-mode valve --out runs/eval_ppo_valve --no-plots",
     # run as it stands, in a fresh interpreter, by tests/test_sweep.py (the embedded
     # sweep, its retried crash and its resume; a slow test): a minute or two, not twice
     "python -m train sweep --config train/sweeps/smoke.yml --out runs/sweep_smoke": None,

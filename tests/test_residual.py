@@ -127,3 +127,75 @@ def test_a_bad_rate_is_refused_naming_it(rate):
 def test_a_bad_offset_is_refused_naming_it(offset):
     with pytest.raises(ValueError, match=r"residual_offset must be a number in \[0, 0.5\), got"):
         ResidualInterface(1.0, P_MAX, DT, LOCK, offset=offset)
+
+
+class _Valve:
+    """A stand-in categorical network that always outputs the action ``a``."""
+
+    def __init__(self, a: int) -> None:
+        self.a = a
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.full(np.asarray(obs).shape[0], self.a, np.int64), state
+
+
+def _valve_interface(env, offset: float = 0.05) -> ResidualInterface:
+    config = env.unwrapped.config
+    steps = (config["build_rate"] * DT, config["dump_rate"] * DT)
+    return ResidualInterface(0.1, P_MAX, DT, LOCK, None, 3, offset, steps)
+
+
+@pytest.mark.parametrize("road", [
+    {"friction_model": "lugre_pseudo_static", "theta": 0.8, "v0": 25.0},
+    {"friction_model": "magic_formula", "surface": "wet", "v0": 20.0},
+])
+def test_on_the_valves_hold_is_peak_seeking_in_the_valve_mode_to_the_bit(road):
+    env = gym.make(ENV_ID, action_mode="valve", actuator="hydraulic", **road)
+    seeker = stopping_distance(make_controller("peak_seeking", env), env)
+    interface = _valve_interface(env)
+    assert interface.valve_steps == (75.0, 150.0)  # 15,000 and 30,000 psi/s over 5 ms
+    assert stopping_distance(interface.policy(_Valve(1)), env) == seeker
+    assert stopping_distance(interface.policy(_Valve(1)), env) == seeker
+    lowered = stopping_distance(interface.policy(_Valve(0)), env)
+    assert abs(lowered / seeker - 1) > 1e-4  # a lower target: another stop
+
+
+def test_on_the_valves_the_seekers_pressure_goes_through_the_valve_map():
+    """The valve residual's action is the env's valve map of the pressure the Box
+    residual commands for the same ``u = a - 1``: build above the applied pressure by more
+    than half a period's build, dump below by more than half a dump, else hold."""
+    obs = np.array([[0.9, 0.5, 1.0, 0.1, 0.30], [0.9, 0.5, 1.0, 0.4, 0.30],
+                    [0.9, 0.5, 1.0, 0.1, 0.01]])
+    starts = np.ones(3, dtype=bool)
+    for a in (0, 1, 2):
+        box = SeekerResidual(0.1, P_MAX, DT, LOCK, 0.05)
+        valves = SeekerResidual(0.1, P_MAX, DT, LOCK, 0.05, (75.0, 150.0))
+        box.inputs(obs, starts)
+        valves.inputs(obs, starts)
+        pressure = (box(obs, np.full((3, 1), a - 1.0))[:, 0] + 1.0) / 2.0 * P_MAX
+        got = valves(obs, np.full(3, a))
+        gap = pressure - obs[:, 4] * P_MAX
+        want = np.where(gap > 37.5, 2, np.where(gap < -75.0, 0, 1))
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(valves.seeker.target, box.seeker.target)
+
+
+@pytest.mark.parametrize("action", [3, -1, 0.5, float("nan")])
+def test_on_the_valves_a_bad_action_is_refused_naming_it(action):
+    residual = SeekerResidual(0.1, P_MAX, DT, LOCK, 0.05, (75.0, 150.0))
+    obs = np.array([[0.9, 0.5, 1.0, 0.1, 0.3]])
+    residual.inputs(obs, np.ones(1, dtype=bool))
+    with pytest.raises(ValueError, match="valve actions must be 0 .dump., 1 .hold. or 2"):
+        residual(obs, np.array([action]))
+
+
+@pytest.mark.parametrize("steps", [(75.0,), (0.0, 150.0), (75.0, float("nan")), "75"])
+def test_bad_valve_steps_are_refused_naming_them(steps):
+    with pytest.raises(ValueError, match=r"valve_steps must be two numbers > 0 \[psi\], got"):
+        ResidualInterface(0.1, P_MAX, DT, LOCK, valve_steps=steps)
+
+
+def test_valve_interface_round_trip():
+    interface = ResidualInterface(0.1, P_MAX, DT, LOCK, None, 3, 0.05, (75.0, 150.0))
+    assert interface_from_dict(interface.to_dict()) == interface
+    assert interface_from_dict(_interface().to_dict()).valve_steps is None

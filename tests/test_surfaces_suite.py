@@ -170,6 +170,23 @@ def test_surfaces_suite_composition():
     assert {s.friction_model for s in suite if s.actuator == "hydraulic"} <= {"burckhardt"}
 
 
+def test_demo_suite_mixes_both_suites_on_every_built_in_model():
+    """The demo's 16 stops are stops of ``standard`` and ``surfaces``, the same
+    scenarios (not copies that could drift), on all five models, with a surface change,
+    a theta change, noise and the hydraulic modulator among them."""
+    demo = get_suite("demo")
+    named = {s.name: s for s in (*get_suite("standard"), *get_suite("surfaces"))}
+    assert len(demo) == 16 and all(s == named[s.name] for s in demo)
+    assert {s.friction_model for s in demo} == {"lugre_dynamic", "lugre_pseudo_static",
+                                                "parameter_based", "burckhardt",
+                                                "magic_formula"}
+    from_standard = {s.name for s in get_suite("standard")}
+    assert sum(s.name in from_standard for s in demo) == 10
+    assert any(isinstance(s.surface, tuple) for s in demo)
+    assert any(isinstance(s.theta, tuple) for s in demo)
+    assert any(s.omega_noise for s in demo) and any(s.actuator == "hydraulic" for s in demo)
+
+
 def test_surfaces_suite_time_limit_covers_the_slowest_stops():
     """Ice from 35 m/s: the ideal Burckhardt stop lasts 32.4 s, beyond the env's
     registered 30 s limit; every stop of the suite may last 1.8 times the slowest ideal

@@ -66,7 +66,7 @@ def main(argv=None) -> int:
     de.add_argument("--timesteps", type=int, default=400_000)
     de.add_argument("--pretrained", action="store_true",
                     help="skip training: evaluate the shipped policy and the baselines")
-    de.add_argument("--suite", default="standard", choices=sorted(SUITES))
+    de.add_argument("--suite", default="demo", choices=sorted(SUITES))
     de.add_argument("--seed", type=int, default=0)
     de.add_argument("--out", type=Path, default=Path("runs/demo"))
     pa = sub.add_parser("paper", help="reproduce the seed paper's observer simulations")
@@ -102,13 +102,11 @@ def main(argv=None) -> int:
                      plots=not args.no_plots, videos=args.videos,
                      action_mode=args.action_mode)
         else:
-            from envs.friction import BUILTIN_MODELS
-
-            from .train import parse_env_kwargs, train
+            from .train import TRAINING_MODELS, parse_env_kwargs, train
 
             path = train(args.algo, args.seed, args.timesteps, args.out, config=args.config,
                          env_kwargs=parse_env_kwargs(args.env_kwargs),
-                         models=args.models or BUILTIN_MODELS, resume=args.resume,
+                         models=args.models or TRAINING_MODELS, resume=args.resume,
                          checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq,
                          torch_threads=args.torch_threads, overwrite=args.overwrite,
                          held_out=tuple(args.hold_out_surfaces))

@@ -1,13 +1,15 @@
 """The project's main job: train a small PPO policy, then compare it with the baselines.
 
-    python -m train demo [--timesteps 400000] [--pretrained] [--suite standard]
+    python -m train demo [--timesteps 400000] [--pretrained] [--suite demo]
                          [--seed 0] [--out runs/demo]
 
-1. Unless ``--pretrained``: trains PPO with the shipped hyperparameters
-   (``train/hyperparams/ppo.yml``) for ``--timesteps`` steps, rounded up to whole
+1. Unless ``--pretrained``: trains PPO with ``train/hyperparams/ppo.yml`` (rate actions)
+   on the five built-in friction models for ``--timesteps`` steps, rounded up to whole
    rollouts, into ``OUT/train`` (:func:`train.train.train`; checkpoints).
-2. Evaluates the policy just trained, the shipped one (``agents.load_pretrained("ppo")``)
-   and the baselines (slip tracking, rule-based ABS, full pressure) on ``--suite``, into
+2. Evaluates the policy just trained, the shipped ones (``agents.load_pretrained``: the
+   valve policy on the valves of the hydraulic modulator) and the baselines (slip
+   tracking, peak seeking, rule-based ABS, full pressure) on ``--suite`` (``demo``: 16
+   stops from both the ``standard`` and the ``surfaces`` suite), into
    ``OUT/evaluation`` (``results.csv``, ``summary.md``, ``distance_ratio.png``, one trace
    figure per scenario), and prints the table.
 
@@ -27,13 +29,13 @@ from . import progress
 from .evaluate import PRETRAINED_PREFIX, evaluate
 from .train import train
 
-BASELINES = ("slip_tracking", "rule_based", "full_pressure")
+BASELINES = ("slip_tracking", "peak_seeking", "rule_based", "full_pressure")
 DEMO_TIMESTEPS = 400_000
 
 
 @progress.timed
 def demo(out: Path, timesteps: int = DEMO_TIMESTEPS, pretrained: bool = False,
-         suite: str = "standard", seed: int = 0) -> list[dict]:
+         suite: str = "demo", seed: int = 0) -> list[dict]:
     """Run the demo (module docstring); returns the evaluation rows."""
     policies = []
     if not pretrained:

@@ -6,7 +6,8 @@ ideal beside it), lock-up, and the observer's accuracy inside the closed loop.
 
 ``--policy`` takes controller names (``agents.CONTROLLERS``) or paths of saved SB3 models
 (``.zip``); ``--action-mode`` runs the suite in another of the env's action modes
-(``valve`` on the hydraulic modulator). Writes ``DIR/results.csv`` (one row per episode,
+(``valve`` on the hydraulic modulator), except for learned policies whose interface
+fixes their mode (valve policies run on the valves). Writes ``DIR/results.csv`` (one row per episode,
 appended as episodes finish), ``DIR/summary.csv`` and ``DIR/summary.md`` (per policy and
 friction model), one trace figure per scenario (``DIR/traces/<scenario>.png``, every
 policy overlaid) and ``DIR/distance_ratio.png``; on a suite with noise-free stops on one
@@ -98,12 +99,19 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
     the episode to, in real time (:class:`EpisodeVideo`); complete on return, unless
     ``encoding`` (a list) is given: the video's writer is then appended to it, finished
     but perhaps still encoding, for the caller to close. The episode is truncated after
-    ``scenario.max_time`` seconds."""
+    ``scenario.max_time`` seconds. A learned policy whose interface fixes the env's
+    action mode (``action_mode``: valve policies) runs the scenario in that mode
+    (:func:`in_action_mode`); the row's ``action_mode`` says which ran."""
+    if policy_spec not in CONTROLLERS:
+        policy = load_policy(policy_spec, None) if policy is None else policy
+        own = getattr(policy, "action_mode", None)
+        if own is not None and own != scenario.action_mode:
+            scenario = in_action_mode([scenario], own)[0]
     periods = round(scenario.max_time / envs.default_config()["control_dt"])
     env = gym.make(envs.ENV_ID, max_episode_steps=periods,
                    render_mode="rgb_array" if video else None, **scenario.config())
-    if policy is None or policy_spec in CONTROLLERS:
-        policy = load_policy(policy_spec, env)
+    if policy_spec in CONTROLLERS:
+        policy = make_controller(policy_spec, env)
     if hasattr(policy, "reset"):
         policy.reset()
     obs, info = env.reset(seed=seed)

@@ -164,7 +164,28 @@ def surfaces_suite() -> list[Scenario]:
     return out
 
 
-SUITES = {"standard": standard_suite, "quick": quick_suite, "surfaces": surfaces_suite}
+DEMO_SCENARIOS = (  # names in standard_suite and surfaces_suite
+    *(f"{model}_{road}" for model in SEED_MODELS
+      for road in ("theta1_v40", "theta4_v40", "dry_to_icy")),
+    "parameter_based_noise3",
+    "burckhardt_dry_cobblestone_v20", "burckhardt_snow_v35", "magic_formula_dry_v35",
+    "magic_formula_ice_v20", "burckhardt_dry_asphalt_to_snow",
+    "burckhardt_dry_asphalt_hydraulic",
+)
+
+
+def demo_suite() -> list[Scenario]:
+    """Both suites in brief, for the demo (16 stops, ``DEMO_SCENARIOS``): from
+    ``standard`` theta 1 and 4 from 40 m/s and the dry-to-icy road of each seed model and
+    the parameter-based 3 % noise stop; from ``surfaces`` Burckhardt dry cobblestone
+    (20 m/s) and snow (35 m/s), Magic Formula dry (35 m/s) and ice (20 m/s), dry asphalt
+    to snow, and the hydraulic modulator on dry asphalt."""
+    named = {s.name: s for s in (*standard_suite(), *surfaces_suite())}
+    return [named[name] for name in DEMO_SCENARIOS]
+
+
+SUITES = {"standard": standard_suite, "quick": quick_suite, "surfaces": surfaces_suite,
+          "demo": demo_suite}
 
 
 def get_suite(name: str) -> list[Scenario]:

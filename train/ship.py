@@ -5,8 +5,8 @@
 
 Copies the model to ``agents/policies/<name>.zip`` and writes ``<name>.json``: the
 algorithm, the command that reproduces it, its training steps and wall-clock time (from
-the run folder's ``run.json`` and ``timing.json`` when present), and its standard-suite
-figures measured here: per friction model mean and worst distance ratio and locked
+the run folder's ``run.json`` and ``timing.json`` when present), the env's action mode
+its actions are for, and its standard-suite figures measured here (in that mode): per friction model mean and worst distance ratio and locked
 fraction, and the stopping distance of every scenario (tests recompute one of them).
 """
 
@@ -41,6 +41,7 @@ def ship(model: Path, name: str, command: str) -> dict:
         "name": name, "algo": algo, "command": command, "source": model.name,
         "timesteps": run.get("timesteps"), "hyperparams": run.get("hyperparams"),
         "rate_interface": run.get("rate_interface"),
+        "action_mode": getattr(policy, "action_mode", None) or "pressure",
         "standard_suite": summary,
         "scenario_distance_m": {r["scenario"]: r["stopping_distance_m"] for r in rows},
     }

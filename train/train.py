@@ -6,8 +6,9 @@
 
 Hyperparameters come from ``train/hyperparams/<algo>.yml`` (or ``--config``), keyed by
 env id with a ``default`` entry (rl-baselines3-zoo style). Training is randomised over
-groups of cars: every friction model in ``--models`` x {a road sampled in theta (1, 4),
-dry-to-icy after 30 m, icy-to-dry after 20 m, theta (1, 4) with 3 % wheel-speed noise}
+groups of cars: every friction model in ``--models`` (default: the five built-ins) x
+{a road sampled in theta (1, 4), dry-to-icy after 30 m, icy-to-dry after 20 m, theta
+(1, 4) with 3 % wheel-speed noise}
 (the surface models: {a preset drawn per episode, a grippy-to-slippery and a
 slippery-to-grippy change, a drawn preset with 3 % noise}: :func:`surface_roads`),
 speeds v0 in (20, 40) m/s. The run folder keeps ``run.json`` (arguments, hyperparameters,
@@ -49,7 +50,8 @@ from agents.slip_target import SlipTargetInterface
 from agents.valve import ValveInterface
 from envs import ENV_ID
 from envs.config import resolve_config
-from envs.friction import FRICTION_MODELS, SEED_MODELS, make_friction_model, surfaces
+from envs.friction import (FRICTION_MODELS, SEED_MODELS, SURFACE_MODELS, make_friction_model,
+                           surfaces)
 
 from . import progress
 from .warm_start import warm_start
@@ -65,6 +67,7 @@ ROADS = {
 # The surface models' roads (theta 1): a preset drawn per episode, a grippy-to-slippery
 # and a slippery-to-grippy change, and the drawn preset under 3 % noise; the two presets of
 # the changes per model.
+TRAINING_MODELS = (*SEED_MODELS, *SURFACE_MODELS)  # trained on by default: every built-in
 SURFACE_CHANGES = {"burckhardt": ("dry_asphalt", "snow"), "magic_formula": ("dry", "snow")}
 
 
@@ -178,7 +181,8 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     ``peak_seeking``, :mod:`agents.residual`, with its ``residual_offset``; and
     ``scale_observations``, ``obs_history``; None is absent) and build the interface. In
     the env's ``action_mode="valve"`` the valves pass through, seen through the scaling
-    and history (:class:`agents.valve.ValveInterface`). A resumed model keeps the
+    and history (:class:`agents.valve.ValveInterface`), or residual actions are discrete
+    and reach the valves through the env's valve map. A resumed model keeps the
     interface it was trained with (``saved``), its scaling included."""
     given = {k: v for k in INTERFACE_KEYS if (v := params.pop(k, None)) is not None}
     offset = params.pop("residual_offset", None) or 0.0
@@ -188,10 +192,11 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     history = params.pop("obs_history", 1)
     config = resolve_config(groups[0])
     valve = config["action_mode"] == "valve"
-    if len(given) > 1 or (valve and given):
+    if len(given) > 1 or (valve and given and "residual_rate" not in given):
         keys = [*given, "action_mode=valve"] if valve else list(given)
         raise ValueError(f"{' and '.join(keys)} exclude each other: the agent's action is "
-                         "one of a pressure rate, a slip target, a residual or a valve")
+                         "one of a pressure rate, a slip target, a residual or a valve "
+                         "(residuals also on the valves)")
     if not given and not (valve and (scale_obs or history != 1)):
         if scale_obs or history != 1:
             raise ValueError("scale_observations and obs_history need one of "
@@ -201,7 +206,7 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     if stored is not None:
         return interface_from_dict(stored)
     scale = measure_obs_scale(groups, n_envs, seed) if scale_obs else None
-    if valve:
+    if valve and not given:
         return ValveInterface(scale, history)
     if "slip_target" in given:
         slip_target = given["slip_target"]
@@ -210,9 +215,10 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
         return SlipTargetInterface(*slip_target, config["p_max"], config["control_dt"],
                                    scale, history)
     if "residual_rate" in given:
-        return ResidualInterface(given["residual_rate"], config["p_max"],
-                                 config["control_dt"], config["lock_slip"], scale, history,
-                                 offset)
+        dt = config["control_dt"]
+        steps = (config["build_rate"] * dt, config["dump_rate"] * dt) if valve else None
+        return ResidualInterface(given["residual_rate"], config["p_max"], dt,
+                                 config["lock_slip"], scale, history, offset, steps)
     return RateInterface(given["max_pressure_step"], scale, history)
 
 
@@ -284,7 +290,7 @@ def prepare_out(out: Path, resume: Path | None, overwrite: bool) -> None:
 
 @progress.timed
 def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None = None,
-          env_kwargs: dict | None = None, models=SEED_MODELS, resume: Path | None = None,
+          env_kwargs: dict | None = None, models=TRAINING_MODELS, resume: Path | None = None,
           checkpoint_freq: int = 100_000, eval_freq: int = 100_000,
           n_eval_episodes: int = 12, torch_threads: int = 1, overwrite: bool = False,
           held_out=()) -> Path:

@@ -15,7 +15,10 @@ Then, by plain regression on what was recorded,
 PPO then starts from the baseline's behaviour and a value function that knows it,
 instead of from a random policy whose first stops lock the wheel or barely brake.
 Residual actions (:mod:`agents.residual`) take the nudge towards
-``peak_tracking_oracle``'s true best slip as the expert's action (:func:`_expert`).
+``peak_tracking_oracle``'s true best slip as the expert's action (:func:`_expert`). On the
+valves the residual is discrete: the expert's class is ``rint(u) + 1`` and the actor's
+logits are fitted by cross-entropy against it, smoothed (``smoothing``: the share spread
+evenly over the three classes), so that PPO still explores from the expert.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 from agents.controllers import PeakTrackingOracle, make_controller
 from agents.pressure_rate import RateInterface
 from agents.residual import ResidualInterface
-from envs.actions import rate_action
+from envs.actions import VALVE_HOLD, rate_action
 from envs.readout import OBS_PRESSURE
 
 from . import progress
@@ -86,7 +89,9 @@ def _expert(controller: str, groups_env, env, interface):
         own = seeker.gain * seeker.dt * seeker.climb
         return np.clip((best - seeker.target - own) / step, -1.0, 1.0)[:, None]
 
-    return nudge
+    if interface.valve_steps is None:
+        return nudge
+    return lambda raw, dones: (np.rint(nudge(raw, dones)) + VALVE_HOLD).astype(np.int64)
 
 
 RESIDUAL_EXPERTS = ("peak_tracking_oracle", "peak_seeking")
@@ -116,14 +121,27 @@ def discounted_returns(rewards: np.ndarray, dones: np.ndarray, gamma: float,
 
 def fit_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,
                mask: np.ndarray, epochs: int = 10, batch_size: int = 2048,
-               learning_rate: float = 1e-3, seed: int = 0) -> dict:
-    """Regress the actor's mean on ``actions`` and the critic on ``returns`` (masked);
-    returns the final mean squared errors."""
+               learning_rate: float = 1e-3, seed: int = 0, smoothing: float = 0.3) -> dict:
+    """Regress the actor's mean on ``actions`` (or, for a discrete action space, fit its
+    logits by cross-entropy with label smoothing ``smoothing``) and the critic on
+    ``returns`` (masked); returns the final errors (``actor_mse`` or ``actor_mismatch``,
+    the share of samples whose most likely class is not the expert's; ``critic_mse``)."""
     import torch as th
+    from gymnasium import spaces
 
     policy = model.policy
+    discrete = isinstance(model.action_space, spaces.Discrete)
     x = th.as_tensor(obs.reshape(-1, obs.shape[-1]), dtype=th.float32)
-    u = th.as_tensor(actions.reshape(-1, 1), dtype=th.float32)
+    if discrete:
+        u = th.as_tensor(actions.reshape(-1), dtype=th.long)
+
+        def actor_loss(logits, target):
+            return th.nn.functional.cross_entropy(logits, target, label_smoothing=smoothing)
+    else:
+        u = th.as_tensor(actions.reshape(-1, 1), dtype=th.float32)
+
+        def actor_loss(mean, target):
+            return th.mean((mean - target) ** 2)
     g = th.as_tensor(returns.reshape(-1, 1), dtype=th.float32)
     m = th.as_tensor(mask.reshape(-1), dtype=th.bool)
     params = [p for n, p in policy.named_parameters() if n != "log_std"]
@@ -139,7 +157,7 @@ def fit_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,
             mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
             value = policy.predict_values(x[idx])
             keep = m[idx]
-            loss = th.mean((mean - u[idx]) ** 2)
+            loss = actor_loss(mean, u[idx])
             if keep.any():
                 loss = loss + th.mean((value[keep] - g[idx][keep]) ** 2)
             optimizer.zero_grad()
@@ -149,16 +167,22 @@ def fit_policy(model, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray,
         features = policy.extract_features(x, policy.pi_features_extractor)
         mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
         value = policy.predict_values(x)
-        return {"actor_mse": float(th.mean((mean - u) ** 2)),
-                "critic_mse": float(th.mean((value[m] - g[m]) ** 2)),
+        actor = ({"actor_mismatch": float(th.mean((mean.argmax(dim=1) != u).float()))}
+                 if discrete else {"actor_mse": float(th.mean((mean - u) ** 2))})
+        return {**actor, "critic_mse": float(th.mean((value[m] - g[m]) ** 2)),
                 "samples": int(x.shape[0])}
 
 
 def warm_start(model, groups_env, interface,
                controller: str = "slip_tracking", steps: int = 2000, epochs: int = 10,
-               seed: int = 0) -> dict:
-    """Record ``controller`` for ``steps`` periods and fit ``model`` to it (module doc)."""
+               seed: int = 0, smoothing: float = 0.3) -> dict:
+    """Record ``controller`` for ``steps`` periods and fit ``model`` to it (module doc;
+    ``smoothing``: the label smoothing of discrete actions, in [0, 1))."""
+    if isinstance(smoothing, bool) or not isinstance(smoothing, (int, float)) or not (
+            0 <= smoothing < 1):
+        raise ValueError(f"warm_start smoothing must be a number in [0, 1), got {smoothing!r}")
     obs, actions, rewards, dones = record_expert(groups_env, interface, controller, steps)
     horizon = int(np.ceil(np.log(1e-2) / np.log(model.gamma)))
     returns, mask = discounted_returns(rewards, dones, model.gamma, horizon)
-    return fit_policy(model, obs, actions, returns, mask, epochs=epochs, seed=seed)
+    return fit_policy(model, obs, actions, returns, mask, epochs=epochs, seed=seed,
+                      smoothing=smoothing)
