@@ -13,7 +13,7 @@ QuarterCarBraking-v0:
   obs_history: 3
   n_steps: 128
   batch_size: 1536
-  n_epochs: 10
+  n_epochs: 5
   learning_rate: 3.0e-4
   gamma: 0.99
   gae_lambda: 0.95
