@@ -78,11 +78,12 @@ def test_demo_phases_share_one_clock_with_evaluation(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "| friction_model |" in captured.out and not _messages(captured.out)
     text = [m for _, m in _messages(captured.err)]
-    assert text[0].startswith("demo: evaluating pretrained:ppo, slip_tracking")
-    assert any(m.startswith("evaluating 4 policies on the 3 scenarios") for m in text)
+    assert text[0].startswith("demo: evaluating pretrained:ppo, pretrained:ppo_valve, "
+                              "slip_tracking, peak_seeking")
+    assert any(m.startswith("evaluating 6 policies on the 3 scenarios") for m in text)
     assert any(m.startswith("plotting 4 figures") for m in text)
     assert text[-1].startswith("demo: done")
-    assert _bar_counts(captured.err, "evaluate quick")[-1] == (12, 12)
+    assert _bar_counts(captured.err, "evaluate quick")[-1] == (18, 18)
 
 
 def test_a_command_inside_another_keeps_its_clock():

@@ -59,7 +59,8 @@ def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_c
     assert interface.obs_scale is not None and model.observation_space.shape == (10,)
     assert isinstance(as_env_policy(model), RatePolicy)
     warm = json.loads((out / "warm_start.json").read_text())
-    assert warm["samples"] == 50 * 12 and warm["actor_mse"] < 1.0
+    # the default models: five, four roads each, a car per group
+    assert warm["samples"] == 50 * 20 and warm["actor_mse"] < 1.0
     timing = json.loads((out / "timing.json").read_text())
     assert timing["steps"] >= 768 and timing["steps_per_s"] > 0
     assert json.loads((out / "run.json").read_text())["rate_interface"] == model.rate_interface
