@@ -7,9 +7,9 @@ ideal beside it), lock-up, and the observer's accuracy inside the closed loop.
 ``--policy`` takes controller names (``agents.CONTROLLERS``) or paths of saved SB3 models
 (``.zip``); ``--action-mode`` runs the suite in another of the env's action modes
 (``valve`` on the hydraulic modulator), except for learned policies whose interface
-fixes their mode (valve policies run on the valves). Writes ``DIR/results.csv`` (one row per episode,
-appended as episodes finish), ``DIR/summary.csv`` and ``DIR/summary.md`` (per policy and
-friction model), one trace figure per scenario (``DIR/traces/<scenario>.png``, every
+fixes their mode (valve policies run on the valves). Writes ``DIR/results.csv`` (one row
+per episode, appended as episodes finish), ``DIR/summary.csv`` and ``DIR/summary.md``
+(per policy and friction model), one trace figure per scenario (``DIR/traces/<scenario>.png``, every
 policy overlaid) and ``DIR/distance_ratio.png``; on a suite with noise-free stops on one
 surface preset (such as ``surfaces``) also the observer's ``mu_hat`` error per policy and
 surface (:func:`observer_by_surface`: ``DIR/observer.csv`` and a table in

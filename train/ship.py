@@ -6,8 +6,9 @@
 Copies the model to ``agents/policies/<name>.zip`` and writes ``<name>.json``: the
 algorithm, the command that reproduces it, its training steps and wall-clock time (from
 the run folder's ``run.json`` and ``timing.json`` when present), the env's action mode
-its actions are for, and its standard-suite figures measured here (in that mode): per friction model mean and worst distance ratio and locked
-fraction, and the stopping distance of every scenario (tests recompute one of them).
+its actions are for, and its standard-suite figures measured here (in that mode): per
+friction model mean and worst distance ratio and locked fraction, and the stopping
+distance of every scenario (tests recompute one of them).
 """
 
 from __future__ import annotations

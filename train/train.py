@@ -50,8 +50,13 @@ from agents.slip_target import SlipTargetInterface
 from agents.valve import ValveInterface
 from envs import ENV_ID
 from envs.config import resolve_config
-from envs.friction import (FRICTION_MODELS, SEED_MODELS, SURFACE_MODELS, make_friction_model,
-                           surfaces)
+from envs.friction import (
+    FRICTION_MODELS,
+    SEED_MODELS,
+    SURFACE_MODELS,
+    make_friction_model,
+    surfaces,
+)
 
 from . import progress
 from .warm_start import warm_start
