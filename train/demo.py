@@ -5,7 +5,8 @@
 
 1. Unless ``--pretrained``: trains PPO with ``train/hyperparams/ppo.yml`` (rate actions)
    on the five built-in friction models for ``--timesteps`` steps, rounded up to whole
-   rollouts, into ``OUT/train`` (:func:`train.train.train`; checkpoints).
+   rollouts, into ``OUT/train`` (:func:`train.train.train`; checkpoints, and a periodic
+   evaluation every quarter of the run, no more often than every ``EVAL_EVERY`` steps).
 2. Evaluates the policy just trained, the shipped ones (``agents.load_pretrained``: the
    valve policy on the valves of the hydraulic modulator) and the baselines (slip
    tracking, peak seeking, rule-based ABS, full pressure) on ``--suite`` (``demo``: 16
@@ -31,6 +32,7 @@ from .train import train
 
 BASELINES = ("slip_tracking", "peak_seeking", "rule_based", "full_pressure")
 DEMO_TIMESTEPS = 400_000
+EVAL_EVERY = 100_000  # [steps] the fewest between periodic evaluations (12 stops each)
 
 
 @progress.timed
@@ -43,7 +45,8 @@ def demo(out: Path, timesteps: int = DEMO_TIMESTEPS, pretrained: bool = False,
                      f"then evaluating it on the {suite!r} suite")
         start = progress.elapsed()
         final = train("ppo", seed=seed, timesteps=timesteps, out=out / "train",
-                      eval_freq=max(timesteps // 4, 1), checkpoint_freq=max(timesteps // 4, 1),
+                      eval_freq=max(timesteps // 4, EVAL_EVERY),
+                      checkpoint_freq=max(timesteps // 4, 1),
                       overwrite=True)
         progress.say(f"demo: trained in {progress.elapsed() - start:.0f} s: {final}")
         policies.append(str(final))
