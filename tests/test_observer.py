@@ -4,8 +4,8 @@ Scenario: the paper's mismatch (plant v = 40 m/s, omega = 123.8 rad/s; observer
 v_hat = 50, omega_hat = 155) and a ramp to 0.8 of the torque of the steady-state peak
 mu at 20 m/s in 0.5 s, then hold. The same default ObserverParams serve every model.
 
-Measured (noise-free, all models, theta 1, 2, 4): mu_hat within 0.0011 (while the wheel
-turns; 0.041 for the value held while locked) and v_hat within 0.0008 m/s (until a lock:
+Measured (noise-free, the seed's models, theta 1, 2, 4): mu_hat within 0.0001 (while the
+wheel turns; 0.001 for the value held while locked) and v_hat within 0.0007 m/s (until a lock:
 then it dead-reckons with the held estimate) of the fine-step continuous observer;
 |e_y| < 7.2e-4 rad/s and |mu_hat - mu| < 0.0045 from 50 ms on while the wheel turns.
 """
