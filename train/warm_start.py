@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents.controllers import PeakTrackingOracle, make_controller
-from agents.pressure_rate import RateInterface
+from agents.pressure_rate import RateInterface, check_number
 from agents.residual import ResidualInterface
 from envs.actions import VALVE_HOLD, rate_action
 from envs.readout import OBS_PRESSURE
@@ -178,9 +178,8 @@ def warm_start(model, groups_env, interface,
                seed: int = 0, smoothing: float = 0.3) -> dict:
     """Record ``controller`` for ``steps`` periods and fit ``model`` to it (module doc;
     ``smoothing``: the label smoothing of discrete actions, in [0, 1))."""
-    if isinstance(smoothing, bool) or not isinstance(smoothing, (int, float)) or not (
-            0 <= smoothing < 1):
-        raise ValueError(f"warm_start smoothing must be a number in [0, 1), got {smoothing!r}")
+    smoothing = check_number("warm_start smoothing", smoothing, lambda x: 0 <= x < 1,
+                             "a number in [0, 1)")
     obs, actions, rewards, dones = record_expert(groups_env, interface, controller, steps)
     horizon = int(np.ceil(np.log(1e-2) / np.log(model.gamma)))
     returns, mask = discounted_returns(rewards, dones, model.gamma, horizon)
