@@ -71,9 +71,10 @@ def test_on_the_valves_the_residual_expert_is_a_class_and_smoothing_sets_its_pro
     np.testing.assert_allclose(probs.mean(axis=0), [0.1, 0.8, 0.1], atol=0.01)
 
 
-def test_a_bad_smoothing_is_refused_naming_it():
+@pytest.mark.parametrize("smoothing", [1.0, -0.1, float("nan"), True])
+def test_a_bad_smoothing_is_refused_naming_it(smoothing):
     env = make_env(GROUPS, 2, seed=0)
     interface = RateInterface(0.05)
     model = PPO("MlpPolicy", interface.wrap(env), device="cpu")
-    with pytest.raises(ValueError, match=r"warm_start smoothing must be a number in \[0, 1\)"):
-        warm_start(model, env, interface, smoothing=1.0)
+    with pytest.raises(ValueError, match=r"warm_start smoothing must be a number in \[0, 1\), got"):
+        warm_start(model, env, interface, smoothing=smoothing)
