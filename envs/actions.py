@@ -99,6 +99,13 @@ def valve_action(pressure, applied, build_step: float, dump_step: float) -> np.n
     return valve
 
 
+def valve_steps(config: dict) -> tuple[float, float]:
+    """A control period's build and dump [psi] at the resolved ``config``'s modulator
+    rates: ``(build_rate * control_dt, dump_rate * control_dt)``."""
+    dt = config["control_dt"]
+    return config["build_rate"] * dt, config["dump_rate"] * dt
+
+
 def action_for_pressure(mode: str, pressure, applied, config: dict) -> np.ndarray:
     """The actions that command pressures ``pressure[N]`` [psi] from ``applied[N]`` [psi]
     in ``mode`` under the resolved ``config`` (its ``p_max``, ``max_pressure_step``,
@@ -109,8 +116,7 @@ def action_for_pressure(mode: str, pressure, applied, config: dict) -> np.ndarra
         return box_action(pressure, config["p_max"])
     if m == MODE_PRESSURE_RATE:
         return rate_action(pressure, applied, config["p_max"], config["max_pressure_step"])
-    dt = config["control_dt"]
-    return valve_action(pressure, applied, config["build_rate"] * dt, config["dump_rate"] * dt)
+    return valve_action(pressure, applied, *valve_steps(config))
 
 
 def _shown(action) -> str:

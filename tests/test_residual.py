@@ -12,6 +12,7 @@ from agents.controllers import make_controller
 from agents.interfaces import interface_from_dict
 from agents.residual import INPUTS, ResidualInterface, SeekerResidual
 from agents.sb3_vec_env import make_sb3_vec_env
+from envs.actions import valve_steps
 
 ENV_ID = "QuarterCarBraking-v0"
 P_MAX, DT, LOCK = 8000.0, 0.005, 0.5
@@ -140,9 +141,8 @@ class _Valve:
 
 
 def _valve_interface(env, offset: float = 0.05) -> ResidualInterface:
-    config = env.unwrapped.config
-    steps = (config["build_rate"] * DT, config["dump_rate"] * DT)
-    return ResidualInterface(0.1, P_MAX, DT, LOCK, None, 3, offset, steps)
+    return ResidualInterface(0.1, P_MAX, DT, LOCK, None, 3, offset,
+                             valve_steps(env.unwrapped.config))
 
 
 @pytest.mark.parametrize("road", [

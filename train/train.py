@@ -49,6 +49,7 @@ from agents.sb3_vec_env import BrakingVecEnv
 from agents.slip_target import SlipTargetInterface
 from agents.valve import ValveInterface
 from envs import ENV_ID
+from envs.actions import valve_steps
 from envs.config import resolve_config
 from envs.friction import (
     FRICTION_MODELS,
@@ -220,10 +221,9 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
         return SlipTargetInterface(*slip_target, config["p_max"], config["control_dt"],
                                    scale, history)
     if "residual_rate" in given:
-        dt = config["control_dt"]
-        steps = (config["build_rate"] * dt, config["dump_rate"] * dt) if valve else None
-        return ResidualInterface(given["residual_rate"], config["p_max"], dt,
-                                 config["lock_slip"], scale, history, offset, steps)
+        return ResidualInterface(given["residual_rate"], config["p_max"], config["control_dt"],
+                                 config["lock_slip"], scale, history, offset,
+                                 valve_steps(config) if valve else None)
     return RateInterface(given["max_pressure_step"], scale, history)
 
 
