@@ -5,8 +5,10 @@
 ``S + i`` (SAME_STEP autoreset: a finished episode's last observation goes to
 ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]`` flags the time limit,
 and the returned observation is the new episode's first), but steps all cars in one
-compiled call. With ``render_mode="rgb_array"`` it renders car 0 (or a grid of the first
-``render_cars``) for SB3's ``VecVideoRecorder``.
+compiled call. ``cars=[{...}, ...]`` gives each car overrides of its own (its road,
+surface, speed, noise or observer: ``envs.batch.CAR_KEYS``), so that one batch holds
+what would otherwise be several. With ``render_mode="rgb_array"`` it renders car 0 (or a
+grid of the first ``render_cars``) for SB3's ``VecVideoRecorder``.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from envs import MAX_EPISODE_STEPS
 from envs.actions import action_space
-from envs.batch import BrakingBatch
+from envs.batch import BrakingBatch, check_cars, configs_of_cars
 from envs.config import resolve_config
 from envs.params import check_count, check_num_threads
 from envs.readout import I_V, OBS_HIGH, OBS_LOW
@@ -35,6 +37,11 @@ class BrakingVecEnv(VecEnv):
     next ``reset()`` (without options: the construction config). So all cars share one
     config at any time and an autoreset never changes a car that is mid-episode.
 
+    ``cars``: one dict of overrides per car (keys of ``envs.batch.CAR_KEYS`` only: theta,
+    surface, v0, omega_noise, observer and the observer's initial offsets), on top of
+    the config; reset options are applied on top of each car's. ``config`` is the shared
+    config, ``car_configs`` each car's.
+
     ``render_mode="rgb_array"``: ``render()`` gives the single env's frame of car 0, or
     the frames of the first ``render_cars`` cars in a grid (:func:`envs.render.tile`);
     ``get_images()`` every car's frame; ``metadata["render_fps"]`` is ``1/control_dt``.
@@ -42,7 +49,7 @@ class BrakingVecEnv(VecEnv):
 
     def __init__(self, num_envs: int, max_episode_steps: int | None = MAX_EPISODE_STEPS,
                  full_info: bool = True, num_threads: int = 1, render_mode: str | None = None,
-                 render_cars: int = 1, **config) -> None:
+                 render_cars: int = 1, cars: list[dict] | None = None, **config) -> None:
         num_envs = check_count("num_envs", num_envs)
         num_threads = check_num_threads(num_threads)
         if render_mode not in (None, "rgb_array"):
@@ -51,7 +58,9 @@ class BrakingVecEnv(VecEnv):
         self.render_cars = check_count("render_cars", render_cars)
         self._base_config = resolve_config(config)
         self.config = self._base_config
-        self._batch = BrakingBatch(self.config, num_envs, num_threads)
+        self._cars = check_cars(cars, num_envs)
+        self._batch = BrakingBatch(configs_of_cars(self._cars, self._base_config),
+                                   num_envs, num_threads)
         self.max_episode_steps = max_episode_steps
         self.full_info = full_info
         self._rngs: list = [None] * num_envs
@@ -74,7 +83,7 @@ class BrakingVecEnv(VecEnv):
             if self._seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(self._seeds[i])
         self.config = BrakingBatch.resolve(options or None, self._base_config)
-        self._batch.reconfigure(self.config)
+        self._batch.reconfigure(configs_of_cars(self._cars, self._base_config, options or None))
         for i in range(self.num_envs):
             self._batch.reset_car(i, self._rngs[i])
         self._elapsed[:] = 0
@@ -165,11 +174,16 @@ class BrakingVecEnv(VecEnv):
     def simulator(self):
         return self._batch.sim
 
+    @property
+    def car_configs(self) -> list[dict]:
+        """Every car's resolved config (the shared ``config`` with the car's overrides)."""
+        return self._batch.car_configs
+
 
 def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, full_info: bool = True,
                      max_episode_steps: int | None = MAX_EPISODE_STEPS, num_threads: int = 1,
                      render_mode: str | None = None, render_cars: int = 1,
-                     **config) -> BrakingVecEnv:
+                     cars: list[dict] | None = None, **config) -> BrakingVecEnv:
     """An SB3 ``VecEnv`` of ``num_envs`` braking cars under one config (the keys of
     :func:`envs.config.default_config`); car ``i`` seeded ``seed + i``.
 
@@ -182,10 +196,14 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, full_info: bool
     leaves the other cores to the learner (PyTorch).
 
     ``render_mode="rgb_array"``, ``render_cars``: frames for SB3's ``VecVideoRecorder``
-    (:class:`BrakingVecEnv`)."""
+    (:class:`BrakingVecEnv`).
+
+    ``cars``: one dict of overrides per car, keys of ``envs.batch.CAR_KEYS`` (for example
+    ``[{"theta": 1.0}, {"theta": 4.0, "omega_noise": 0.03}]``); car ``i`` behaves as car
+    ``i`` of a batch of its own config would, to the bit."""
     env = BrakingVecEnv(num_envs, max_episode_steps=max_episode_steps, full_info=full_info,
                         num_threads=num_threads, render_mode=render_mode,
-                        render_cars=render_cars, **config)
+                        render_cars=render_cars, cars=cars, **config)
     if seed is not None:
         env.seed(seed)
     return env

@@ -3,7 +3,9 @@ env and the SB3 adapter share (episode sampling, observation, reward, info).
 
 Each car draws everything random (its road, its initial speed, its wheel-speed noise)
 from its own generator, so car ``i`` of a batch seeded ``S + i`` reproduces a single car
-seeded ``S + i`` exactly.
+seeded ``S + i`` exactly. The cars of one batch may have configs of their own that differ
+in the ``CAR_KEYS`` (road, surface, speed, noise, observer): one compiled call steps them
+all, with what a separate batch per config would give to the bit.
 """
 
 from __future__ import annotations
@@ -18,12 +20,109 @@ from .actuator import ACTUATOR_KEYS
 from .config import resolve_config
 from .friction.presets import SurfaceFrictionModel
 from .readout import INFO_KEYS, N_INFO, REWARD_TERMS
-from .road import RoadProfile, SurfaceProfile
-from .simulator import Simulator
+from .road import RoadProfile, SurfaceProfile, piece_table, pieces_now
+from .simulator import Simulator, observer_constants_row
 
-_PHYSICS_KEYS = (
-    "friction_model", "observer", "control_dt", "physics_dt", "v_stop", "omega_noise",
-) + ACTUATOR_KEYS
+_PHYSICS_KEYS = ("friction_model", "control_dt", "physics_dt", "v_stop") + ACTUATOR_KEYS
+# The config keys that may differ from car to car of one batch; every other key is shared.
+CAR_KEYS = ("theta", "surface", "v0", "omega_noise", "observer", "v_hat0_offset",
+            "omega_hat0_offset")
+
+
+def car_configs(config, n: int) -> list[dict]:
+    """``n`` resolved configs, one per car, from one config (every car's) or a list of
+    ``n``; a ``ValueError`` names the count or the key outside ``CAR_KEYS`` that differs."""
+    configs = [config] * n if isinstance(config, dict) else list(config)
+    if len(configs) != n:
+        raise ValueError(f"a batch of {n} cars needs {n} configs, got {len(configs)}")
+    first = configs[0]
+    for i, cfg in enumerate(configs):
+        if cfg is first:
+            continue
+        differ = [k for k in first if k not in CAR_KEYS and cfg[k] != first[k]]
+        if differ:
+            raise ValueError(
+                f"the cars of one batch may differ only in {list(CAR_KEYS)}; car {i} differs "
+                f"from car 0 in {differ}"
+            )
+    return configs
+
+
+def check_cars(cars, n: int) -> list[dict] | None:
+    """``cars`` (None, or ``n`` dicts of per-car overrides with keys in ``CAR_KEYS``) as a
+    list; a ``ValueError`` names what is wrong."""
+    if cars is None:
+        return None
+    cars = list(cars)
+    if len(cars) != n or not all(isinstance(c, dict) for c in cars):
+        raise ValueError(f"cars must be {n} dicts of per-car overrides (one per car), got "
+                         f"{len(cars)} entries")
+    for i, car in enumerate(cars):
+        bad = sorted(set(car) - set(CAR_KEYS))
+        if bad:
+            raise ValueError(f"cars[{i}] has key(s) {bad} that cannot differ from car to car; "
+                             f"allowed: {list(CAR_KEYS)}")
+    return cars
+
+
+def configs_of_cars(cars: list[dict] | None, base: dict, options: dict | None = None):
+    """What a batch takes: the resolved ``base`` with ``options`` when ``cars`` is None,
+    else one resolved config per car, ``base`` with the car's overrides, then ``options``
+    (equal overrides resolve once, to one shared dict)."""
+    if cars is None:
+        return BrakingBatch.resolve(options, base)
+    distinct: dict[str, dict] = {}
+    configs = []
+    for car in cars:
+        key = repr(sorted(car.items()))
+        if key not in distinct:
+            distinct[key] = BrakingBatch.resolve(options, resolve_config(car, base=base))
+        configs.append(distinct[key])
+    return configs
+
+
+class _Road:
+    """The cars of a batch under one config, and what stepping them needs of it: their
+    theta and surface profiles, the surface records, whether they are noisy."""
+
+    def __init__(self, config: dict, rows: list[int], model) -> None:
+        self.config = config
+        lo, hi = rows[0], rows[-1] + 1
+        self.rows = slice(lo, hi) if hi - lo == len(rows) else np.array(rows)
+        theta, surface = config["theta"], config["surface"]
+        self.profile = theta if isinstance(theta, RoadProfile) else None
+        self.surface_profile = surface if isinstance(surface, SurfaceProfile) else None
+        self.surface_choice = isinstance(surface, tuple)  # a preset drawn per episode
+        self.surfaces = self._surface_table(surface, model)
+        self.noisy = config["omega_noise"] > 0
+
+    @staticmethod
+    def _surface_table(surface, model) -> np.ndarray | None:
+        """The surface model's parameter records, one row per piece of the ``surface``
+        config (its own parameters when None); None for the other models."""
+        if not isinstance(model, SurfaceFrictionModel):
+            return None
+        if surface is None:
+            return model.surface_vector()[None, :]
+        if isinstance(surface, SurfaceProfile):
+            names = surface.names
+        else:
+            names = surface if isinstance(surface, tuple) else (surface,)
+        return np.array([model.surface_vector(name) for name in names])
+
+
+def _roads(configs: list[dict], model) -> tuple[list[_Road], list[int]]:
+    """The distinct configs of a batch as :class:`_Road` objects, and each car's road."""
+    distinct: list[dict] = []
+    car_road = []
+    for cfg in configs:
+        j = next((j for j, d in enumerate(distinct) if d is cfg or d == cfg), len(distinct))
+        if j == len(distinct):
+            distinct.append(cfg)
+        car_road.append(j)
+    roads = [_Road(cfg, [i for i, r in enumerate(car_road) if r == j], model)
+             for j, cfg in enumerate(distinct)]
+    return roads, car_road
 
 
 def _simulator(config: dict, n: int) -> Simulator:
@@ -62,17 +161,22 @@ def _info_dict(values: list) -> dict:
 
 
 class BrakingBatch:
-    """The episodes of ``n`` cars under one resolved config (see :mod:`envs.config`).
+    """The episodes of ``n`` cars under one resolved config (see :mod:`envs.config`), or
+    under one per car (a list of ``n``) that differ only in the ``CAR_KEYS``; ``config``
+    is car 0's, whose keys outside ``CAR_KEYS`` are every car's, ``car_configs`` each
+    car's.
 
     Every control period is one compiled call (:func:`envs.readout.episode_entry`) that
     also fills ``info_values[N_INFO, n]`` and ``observation_values[n, 5]``, from which the
-    read-outs below are built. With ``num_threads > 1`` the call splits the cars into that
-    many contiguous groups (at most ``n``) and runs them on numba's threads; the results
+    read-outs below are built. The call runs the cars in contiguous groups of one observer
+    and noise level each. With ``num_threads > 1`` it splits them further into that many
+    contiguous groups (at most ``n``) and runs the groups on numba's threads; the results
     are the same to the bit."""
 
-    def __init__(self, config: dict, n: int, num_threads: int = 1) -> None:
+    def __init__(self, config, n: int, num_threads: int = 1) -> None:
         self.n = n
-        self._bounds = readout.chunk_bounds(n, num_threads)
+        self._chunks = readout.chunk_bounds(n, num_threads)
+        self._threaded = self._chunks.size > 2
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.v0 = np.ones(n)
         self.d_ref = np.ones(n)  # [m] v0^2/(2g): scale of the distance reward
@@ -87,8 +191,9 @@ class BrakingBatch:
         self._prev = np.zeros((3, n))
         self._st = np.zeros(core.N_SCRATCH * n)  # the core's scratch, flat (see episode_entry)
         self._ob = np.zeros(N_OBS * n)
-        self.config = config
-        self._adopt(config, rebuild=True)
+        self.car_configs = car_configs(config, n)
+        self.config = self.car_configs[0]
+        self._adopt(self.car_configs, rebuild=True)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -100,50 +205,71 @@ class BrakingBatch:
         self._step = self._entry()
 
     def _entry(self):
-        return readout.episode_entry(type(self.sim.model), threaded=len(self._bounds) > 2)
+        return readout.episode_entry(type(self.sim.model), threaded=self._threaded)
 
     # -- configuration -----------------------------------------------------------
-    def reconfigure(self, config: dict) -> None:
-        """Adopt a new resolved config for every car; rebuilds the simulator if its
-        physics changed, which discards every car's state. Only for a reset of every
-        car: the front-ends call it from ``reset``, never from an autoreset. The action
-        mode sets the action space, so it cannot change here (``ValueError``)."""
-        if config["action_mode"] != self.config["action_mode"]:
+    def reconfigure(self, config) -> None:
+        """Adopt a new resolved config for every car (one, or a list of one per car);
+        rebuilds the simulator if its shared physics changed, which discards every car's
+        state. Only for a reset of every car: the front-ends call it from ``reset``, never
+        from an autoreset. The action mode sets the action space, so it cannot change here
+        (``ValueError``)."""
+        configs = car_configs(config, self.n)
+        if configs[0]["action_mode"] != self.config["action_mode"]:
             raise ValueError(
                 f"reset options cannot change 'action_mode' ({self.config['action_mode']!r} "
-                f"to {config['action_mode']!r}): it sets the action space; make a new env"
+                f"to {configs[0]['action_mode']!r}): it sets the action space; make a new env"
             )
-        self._adopt(config, rebuild=any(config[k] != self.config[k] for k in _PHYSICS_KEYS))
+        self._adopt(configs, rebuild=any(configs[0][k] != self.config[k] for k in _PHYSICS_KEYS))
 
-    def _adopt(self, config: dict, rebuild: bool) -> None:
+    def _adopt(self, configs: list[dict], rebuild: bool) -> None:
+        config = configs[0]
         if rebuild:
             self.sim = _simulator(config, self.n)
             self._step = self._entry()
+        self.car_configs = configs
         self.config = config
         self.action_mode = mode_id(config["action_mode"])
         self._valve = self.action_mode == MODE_VALVE
         self._rc = readout.episode_constants(config, self.sim.vehicle.r)
-        theta = config["theta"]
-        self._profile = theta if isinstance(theta, RoadProfile) else None
-        self._noisy = config["omega_noise"] > 0
-        self._surfaces = self._surface_table(config["surface"])
-        surface = config["surface"]
-        self._surface_profile = surface if isinstance(surface, SurfaceProfile) else None
-        self._surface_choice = isinstance(surface, tuple)  # a preset drawn per episode
+        self._roads, self._car_road = _roads(configs, self.sim.model)
+        self._theta_pieces = self._pieces(
+            lambda road: road.profile, lambda road: road.profile.thetas[:, None])
+        self._surface_pieces = self._pieces(lambda road: road.surface_profile,
+                                            lambda road: road.surfaces)
+        self._noisy = [i for i in range(self.n) if configs[i]["omega_noise"] > 0]
+        self._noise = np.zeros((self.n, self.sim.n_sub))
+        self._physics_groups(configs)
 
-    def _surface_table(self, surface) -> np.ndarray | None:
-        """The surface model's parameter records, one row per piece of the ``surface``
-        config (its own parameters when None); None for the other models."""
-        model = self.sim.model
-        if not isinstance(model, SurfaceFrictionModel):
+    def _pieces(self, profile_of, values_of) -> tuple | None:
+        """``(rows, starts, values)`` of :func:`envs.road.pieces_now` for the cars whose
+        road has a profile (``profile_of(road)``, its pieces' values ``values_of(road)``,
+        shape ``(pieces, width)``); None when none has."""
+        cars = [(i, self._roads[r]) for i, r in enumerate(self._car_road)
+                if profile_of(self._roads[r]) is not None]
+        if not cars:
             return None
-        if surface is None:
-            return model.surface_vector()[None, :]
-        if isinstance(surface, SurfaceProfile):
-            names = surface.names
-        else:
-            names = surface if isinstance(surface, tuple) else (surface,)
-        return np.array([model.surface_vector(name) for name in names])
+        rows = np.array([i for i, _ in cars], dtype=np.int64)
+        starts = piece_table([profile_of(road).starts for _, road in cars])
+        values = np.zeros((len(cars), starts.shape[1], values_of(cars[0][1]).shape[1]))
+        for j, (_, road) in enumerate(cars):
+            v = values_of(road)
+            values[j, : len(v)] = v
+        return rows, starts, values
+
+    def _physics_groups(self, configs: list[dict]) -> None:
+        """The bounds of the compiled call's groups (a new group wherever the observer or
+        the noise level changes from one car to the next, and at every thread chunk),
+        with each group's observer constants and settings."""
+        sim = self.sim
+        keys = [(cfg["observer"], cfg["omega_noise"]) for cfg in configs]
+        starts = {0} | {i for i in range(1, self.n) if keys[i] != keys[i - 1]}
+        self._bounds = np.array(sorted(starts | set(self._chunks.tolist())), dtype=np.int64)
+        lows = self._bounds[:-1]
+        self._oc = np.array([observer_constants_row(sim.vehicle, keys[i][0], sim.physics_dt)
+                             for i in lows])
+        self._settings = np.tile(sim._settings, (lows.size, 1))
+        self._settings[:, core.S_OMEGA_NOISE] = [keys[i][1] for i in lows]
 
     @staticmethod
     def resolve(overrides: dict | None, base: dict) -> dict:
@@ -154,7 +280,8 @@ class BrakingBatch:
         """Start car ``i``'s episode: sample its road (theta, and the surface preset when
         the config gives several) and speed from ``rng``."""
         self.rngs[i] = rng
-        cfg = self.config
+        road = self._roads[self._car_road[i]]
+        cfg = road.config
         theta = cfg["theta"]
         if isinstance(theta, tuple):
             theta0 = float(rng.uniform(*theta))
@@ -169,10 +296,10 @@ class BrakingBatch:
             v0=v0, theta=theta0, v_hat0_offset=cfg["v_hat0_offset"],
             omega_hat0_offset=cfg["omega_hat0_offset"], index=i,
         )
-        if self._surface_choice:
-            sim.surface_params[i] = self._surfaces[rng.integers(len(self._surfaces))]
-        elif self._surfaces is not None:
-            sim.surface_params[i] = self._surfaces[0]
+        if road.surface_choice:
+            sim.surface_params[i] = road.surfaces[rng.integers(len(road.surfaces))]
+        elif road.surfaces is not None:
+            sim.surface_params[i] = road.surfaces[0]
         self.v0[i] = v0
         self.d_ref[i] = v0 * v0 / (2.0 * sim.vehicle.g)
         readout.read_reset(
@@ -210,30 +337,33 @@ class BrakingBatch:
 
         Cars listed in ``frozen`` (indices, set at rest by the caller) draw no noise."""
         sim = self.sim
-        if self._profile is not None:
-            i = np.searchsorted(self._profile.starts, sim.plant[:, 3], side="right") - 1
-            sim.theta[:] = self._profile.thetas[np.maximum(i, 0)]
-        if self._surface_profile is not None:
-            i = np.searchsorted(self._surface_profile.starts, sim.plant[:, 3], side="right") - 1
-            sim.surface_params[:] = self._surfaces[np.maximum(i, 0)]
+        distance = sim.plant[:, core.X]
+        if self._theta_pieces is not None:
+            pieces_now(distance, *self._theta_pieces, sim.theta[:, None])
+        if self._surface_pieces is not None:
+            pieces_now(distance, *self._surface_pieces, sim.surface_params)
         noise = sim._no_noise
         if self._noisy:
-            noise = np.zeros((self.n, sim.n_sub))
-            skip = set() if frozen is None else set(frozen.tolist())
-            for i, rng in enumerate(self.rngs):
-                if i not in skip:
-                    noise[i] = rng.standard_normal(sim.n_sub)
+            noise = self._noise
+            skip = () if frozen is None else set(frozen.tolist())
+            for i in self._noisy:
+                if i in skip:
+                    noise[i] = 0.0
+                else:
+                    self.rngs[i].standard_normal(out=noise[i])
         self._run(actions, noise)
 
     def step_one(self, action: float):
         """:meth:`step` for a batch of one car from a Python float (the single env's hot
         path). Returns ``(observation, reward, terminated, info)``."""
         sim = self.sim
-        if self._profile is not None:
-            sim.theta[0] = self._profile.theta_at(sim.plant[0, 3])
-        if self._surface_profile is not None:
-            sim.surface_params[0] = self._surfaces[self._surface_profile.index_at(sim.plant[0, 3])]
-        noise = self.rngs[0].standard_normal((1, sim.n_sub)) if self._noisy else sim._no_noise
+        road = self._roads[0]
+        if road.profile is not None:
+            sim.theta[0] = road.profile.theta_at(sim.plant[0, core.X])
+        if road.surface_profile is not None:
+            index = road.surface_profile.index_at(sim.plant[0, core.X])
+            sim.surface_params[0] = road.surfaces[index]
+        noise = self.rngs[0].standard_normal((1, sim.n_sub)) if road.noisy else sim._no_noise
         self._actions[0, 0] = action
         self._run(self._actions, noise)
         values = self.info_values[:, 0].tolist()  # one read of the car's column
@@ -245,8 +375,8 @@ class BrakingBatch:
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
         sim = self.sim
         self._step(
-            sim._fp, sim._veh, sim._oc, sim.plant, sim.obs, self._cmd, sim.theta,
-            sim.surface_params, noise, sim._settings, self._st, self._ob, actions, self._rc,
+            sim._fp, sim._veh, self._oc, sim.plant, sim.obs, self._cmd, sim.theta,
+            sim.surface_params, noise, self._settings, self._st, self._ob, actions, self._rc,
             self.v0, self.d_ref, self._prev, self.info_values, self.observation_values,
             self._bounds,
         )

@@ -193,7 +193,10 @@ def episode_entry(model_cls, threaded: bool = False):
     action mode (:func:`envs.actions.command`), runs the
     core (:func:`envs.core.advance`) and :func:`read_period`, on each group of cars
     ``[bounds[c], bounds[c + 1])`` (:func:`chunk_bounds`) in turn, or, when ``threaded``,
-    on numba's threads at once (``parallel=True``: one fork and join per period). ``st``
+    on numba's threads at once (``parallel=True``: one fork and join per period). Group
+    ``c`` runs with its own observer constants ``oc[c]`` and settings ``settings[c]``
+    (rows of ``(groups, N_OC)`` and ``(groups, N_SETTINGS)`` arrays), so that one call
+    steps cars of different observers and wheel-speed noise. ``st``
     and ``ob`` are the core's scratch as flat arrays of ``N_SCRATCH*N`` and ``N_OBS*N``
     floats; a group works on its own contiguous piece of them. The cars are independent
     and each group is a batch of the same kernel, so the grouping and the threads change
@@ -230,8 +233,9 @@ def episode_entry(model_cls, threaded: bool = False):
                  actions, rc, v0, d_ref, prev, info, observation, bounds):
             for c in nb.prange(bounds.size - 1):
                 period(
-                    bounds[c], bounds[c + 1], fp, veh, oc, plant, obs, cmd, theta, surface,
-                    noise, settings, st, ob, actions, rc, v0, d_ref, prev, info, observation,
+                    bounds[c], bounds[c + 1], fp, veh, oc[c], plant, obs, cmd, theta, surface,
+                    noise, settings[c], st, ob, actions, rc, v0, d_ref, prev, info,
+                    observation,
                 )
 
         _ENTRIES[key] = step

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 
@@ -118,3 +119,27 @@ def parse_theta(value, key: str = "theta"):
         f"{key} must be a number > 0, a (low, high) range or a sequence of "
         f"(distance_m, theta) pieces, got {value!r}"
     )
+
+
+def piece_table(starts: list[np.ndarray]) -> np.ndarray:
+    """The pieces' starts [m] of several profiles as one array ``(profiles, pieces)``, the
+    shorter ones padded with ``inf`` (a piece that never starts), for :func:`pieces_now`."""
+    table = np.full((len(starts), max(len(s) for s in starts)), np.inf)
+    for j, row in enumerate(starts):
+        table[j, : len(row)] = row
+    return table
+
+
+@nb.njit(cache=True, _nrt=False)
+def pieces_now(distance, rows, starts, values, out):
+    """``out[rows[j]] = values[j, k]`` for every ``j``, where piece ``k`` is the last of
+    profile ``j`` that has started at the car's ``distance[rows[j]]`` [m] (``starts[j, 0]``
+    is 0): the piece in force, car by car, in one compiled call. ``values``: ``(profiles,
+    pieces, width)``, ``out``: ``(cars, width)``."""
+    for j in range(rows.size):
+        i = rows[j]
+        k = 0
+        while k + 1 < starts.shape[1] and starts[j, k + 1] <= distance[i]:
+            k += 1
+        for w in range(values.shape[2]):
+            out[i, w] = values[j, k, w]

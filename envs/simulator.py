@@ -84,7 +84,7 @@ def _entry(model_cls: type[FrictionModel]):
     return _ENTRIES[model_cls]
 
 
-def _observer_constants(vehicle: VehicleParams, observer: ObserverParams, h: float):
+def observer_constants_row(vehicle: VehicleParams, observer: ObserverParams, h: float):
     """:func:`observer.kernel.observer_constants` for step ``h`` [s], as an array."""
     g1, g2 = observer.gains(vehicle)
     op = np.array([g1, g2, observer.K, observer.delta, observer.tau_eq, observer.tau_mu])
@@ -217,7 +217,7 @@ class Simulator:
         self._settings[core.S_SWITCH] = switch
         self._fp = self.model.param_vector()
         self._veh = self.vehicle.as_array()
-        self._oc = _observer_constants(self.vehicle, self.observer, self.physics_dt)
+        self._oc = observer_constants_row(self.vehicle, self.observer, self.physics_dt)
         self._run = _entry(type(self.model))
         self.plant = np.zeros((self.n, core.N_PLANT + queued))
         self.obs = np.zeros((self.n, N_OBS))

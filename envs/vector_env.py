@@ -12,7 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import readout
 from .actions import action_space
-from .batch import BrakingBatch
+from .batch import BrakingBatch, check_cars, configs_of_cars
 from .config import default_config, resolve_config
 from .params import check_count, check_num_threads
 from .readout import OBS_HIGH, OBS_LOW
@@ -93,13 +93,20 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
     mid-episode. Sub-env ``i`` then reproduces, bit for bit, a single env seeded
     ``S + i`` that is given the same options at each of its resets. (Gymnasium's
     ``SyncVectorEnv`` autoresets without the options instead.)
+
+    ``cars=[{...}, ...]``: one dict of overrides per car, keys of ``envs.batch.CAR_KEYS``
+    only (theta, surface, v0, omega_noise, observer and the observer's initial offsets),
+    on top of the config; reset options go on top of each car's. Car ``i`` then
+    reproduces a single env of its own config seeded ``S + i``. ``config`` is the shared
+    config, ``car_configs`` each car's.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"],
                 "render_fps": render_metadata({}, default_config())["render_fps"]}
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
-                 render_mode: str | None = None, num_threads: int = 1, **config) -> None:
+                 render_mode: str | None = None, num_threads: int = 1,
+                 cars: list[dict] | None = None, **config) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
                              f"None, got {render_mode!r}")
@@ -111,7 +118,9 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
         self.max_episode_steps = max_episode_steps
         self._base_config = resolve_config(config)
         self.config = self._base_config
-        self._batch = BrakingBatch(self.config, self.num_envs, check_num_threads(num_threads))
+        self._cars = check_cars(cars, num_envs)
+        self._batch = BrakingBatch(configs_of_cars(self._cars, self._base_config),
+                                   self.num_envs, check_num_threads(num_threads))
         self.single_action_space = action_space(self.config["action_mode"])
         self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -132,7 +141,7 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
             if s is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(s)
         self.config = BrakingBatch.resolve(options, self._base_config)
-        self._batch.reconfigure(self.config)
+        self._batch.reconfigure(configs_of_cars(self._cars, self._base_config, options))
         for i in range(self.num_envs):
             self._batch.reset_car(i, self._rngs[i])
         self._elapsed[:] = 0
@@ -182,6 +191,11 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
     def simulator(self):
         """The underlying :class:`envs.simulator.Simulator` (all N cars)."""
         return self._batch.sim
+
+    @property
+    def car_configs(self) -> list[dict]:
+        """Every car's resolved config (the shared ``config`` with the car's overrides)."""
+        return self._batch.car_configs
 
     def _with_masks(self, info: dict) -> dict:
         """Gymnasium's ``_key`` masks (every sub-env has every key), nested dicts

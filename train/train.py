@@ -50,6 +50,7 @@ from agents.slip_target import SlipTargetInterface
 from agents.valve import ValveInterface
 from envs import ENV_ID
 from envs.actions import valve_steps
+from envs.batch import CAR_KEYS
 from envs.config import resolve_config
 from envs.friction import (
     FRICTION_MODELS,
@@ -148,13 +149,31 @@ def training_groups(models, env_kwargs: dict, held_out=()) -> list[dict]:
 def make_env(groups: list[dict], n_envs: int, seed: int,
              interface: RateInterface | None = None):
     """One VecEnv of ``n_envs`` cars split over ``groups`` (at least one car each), taking
-    rate actions through ``interface`` (:mod:`agents.pressure_rate`) when one is given."""
+    rate actions through ``interface`` (:mod:`agents.pressure_rate`) when one is given.
+    The groups that differ only in the per-car keys (``envs.batch.CAR_KEYS``: roads,
+    surfaces, speeds, noise) share one batch, a compiled call per period for all of them
+    (:func:`merge_groups`); car ``i`` is seeded ``seed + i``."""
     per = max(n_envs // len(groups), 1)
-    env = MixedBrakingVecEnv(
-        [BrakingVecEnv(per, full_info=False, **g) for g in groups]
-    )
+    env = MixedBrakingVecEnv([
+        BrakingVecEnv(len(cars), full_info=False, cars=cars, **shared)
+        for shared, cars in merge_groups(groups, per)
+    ])
     env.seed(seed)
     return env if interface is None else interface.wrap(env)
+
+
+def merge_groups(groups: list[dict], per: int) -> list[tuple[dict, list[dict]]]:
+    """``(shared config, per-car overrides)`` of each batch: the groups whose keys outside
+    ``CAR_KEYS`` are equal go to one batch, ``per`` cars of each group in group order."""
+    batches: list[tuple[dict, list[dict]]] = []
+    for group in groups:
+        shared = {k: v for k, v in group.items() if k not in CAR_KEYS}
+        car = {k: v for k, v in group.items() if k in CAR_KEYS}
+        cars = next((c for s, c in batches if s == shared), None)
+        if cars is None:
+            batches.append((shared, cars := []))
+        cars.extend([car] * per)
+    return batches
 
 
 def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
