@@ -2,8 +2,8 @@
 
 The shipped policies lie in ``agents/policies/<name>.zip`` (SB3 format), each with a
 ``<name>.json`` card: the training command that reproduces it and its measured results.
-:func:`load_sb3_model` loads a saved PPO, SAC or TD3 model, telling which it is from the
-file itself.
+:func:`load_sb3_model` loads a saved PPO, SAC, TD3 or RecurrentPPO (sb3-contrib) model,
+telling which it is from the file itself.
 """
 
 from __future__ import annotations
@@ -26,8 +26,28 @@ def as_env_policy(model):
     return model if interface is None else interface_from_dict(interface).policy(model)
 
 
-SB3_ALGOS = ("PPO", "SAC", "TD3")
-_EXPECTED = "expected a PPO, SAC or TD3 model saved by stable-baselines3 (model.save)"
+SB3_ALGOS = ("PPO", "SAC", "TD3", "RecurrentPPO")
+_EXPECTED = ("expected a PPO, SAC, TD3 or RecurrentPPO (sb3-contrib) model saved by "
+             "stable-baselines3 (model.save)")
+_RECURRENT_POLICIES = "sb3_contrib.common.recurrent"  # the module of RecurrentPPO's policies
+
+
+def sb3_class(algo: str):
+    """The class of ``algo`` (one of :data:`SB3_ALGOS`): stable-baselines3's, or
+    sb3-contrib's ``RecurrentPPO``, an optional dependency (``pip install
+    "abs-smo-gym[recurrent]"``), a ``ValueError`` saying so when it is missing."""
+    if algo not in SB3_ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}; valid: {list(SB3_ALGOS)}")
+    if algo == "RecurrentPPO":
+        try:
+            from sb3_contrib import RecurrentPPO
+        except ImportError:
+            raise ValueError("RecurrentPPO needs sb3-contrib: pip install "
+                             "\"abs-smo-gym[recurrent]\"") from None
+        return RecurrentPPO
+    import stable_baselines3 as sb3
+
+    return getattr(sb3, algo)
 
 
 def sb3_algorithm(path) -> str:
@@ -58,13 +78,14 @@ def sb3_algorithm(path) -> str:
     if not isinstance(data, dict):
         raise ValueError(f"{name!r} is a zip archive whose 'data' is not stable-baselines3's "
                          f"JSON; {_EXPECTED}")
+    policy = data.get("policy_class")
+    module = str(policy.get("__module__", "")) if isinstance(policy, dict) else ""
     if "clip_range" in data and "n_steps" in data:
-        return "PPO"
+        return "RecurrentPPO" if module.startswith(_RECURRENT_POLICIES) else "PPO"
     if "target_policy_noise" in data:
         return "TD3"
     if "target_entropy" in data:
         return "SAC"
-    policy = data.get("policy_class")
     init = str(policy.get("__init__", "")) if isinstance(policy, dict) else ""
     match = re.search(r"<function (\w+)\.__init__", init)  # how SB3 serialises the class
     kind = f" (policy class {match.group(1)})" if match else ""
@@ -76,12 +97,11 @@ def load_sb3_model(path, **kwargs):
     """The SB3 model saved at ``path``, loaded by the class of :func:`sb3_algorithm`
     (on the CPU unless ``device`` is given); a ``ValueError`` in one line when the file
     is not such a model or cannot be loaded."""
-    import stable_baselines3 as sb3
-
     algo = sb3_algorithm(path)
+    cls = sb3_class(algo)
     kwargs.setdefault("device", "cpu")
     try:
-        return getattr(sb3, algo).load(path, **kwargs)
+        return cls.load(path, **kwargs)
     except Exception as err:  # noqa: BLE001 - whatever torch or SB3 raise, said in one line
         raise ValueError(f"{str(path)!r} is a {algo} model that stable-baselines3 cannot "
                          f"load: {type(err).__name__}: {_one_line(err)}") from err

@@ -5,11 +5,13 @@ Both runs train one PPO setup (``--config``, default ``train/hyperparams/ppo.yml
 shipped policy's is ``train/hyperparams/experiments/ppo_residual.yml``: its cars, groups,
 agent interface, scaling and history) on ``--models`` (default: all five) for the same
 number of steps from the same seed; the only difference is the VecEnv under the agent
-interface: :class:`MixedBrakingVecEnv` (one compiled call per group and step) or
-``DummyVecEnv`` of ``gymnasium.make`` single envs. Prints environment steps per second,
-the ratio, and the shares of the wall-clock spent in the environment (its reset and
-step calls, timed by a wrapper) and in the agent interface (the wrapper in front of it:
-scaling, history, the seeker of residual actions); the learner has the rest.
+interface: :class:`MixedBrakingVecEnv` (one batch, one compiled call, per friction model
+and step: a model's roads are per-car configs of its batch) or ``DummyVecEnv`` of
+``gymnasium.make`` single envs. Prints environment steps per second, the ratio, and the
+shares of the wall-clock spent in the environment (its reset and step calls, timed by a
+wrapper), in its compiled core alone (the batches' compiled calls; batched only), and in
+the agent interface (the wrapper in front of it: scaling, history, the seeker of
+residual actions); the learner has the rest.
 ``--set KEY=VALUE`` overrides hyperparameters (YAML values), to measure learner-side
 settings such as ``n_epochs=5``; the minibatch grows with ``--n-envs`` unless
 ``batch_size`` is set.
@@ -82,18 +84,32 @@ def run(kind: str, rollouts: int, n_envs: int | None = None, seed: int = 0,
     params.pop("warm_start", None)  # a one-off fit before training: not throughput
     base = make_env(groups, n_envs, seed) if kind == "batched" else dummy_env(groups, n_envs,
                                                                               seed)
+    core = [0.0]  # [s] in the batches' compiled calls
+    for group in getattr(base, "groups", []):
+        group._batch._run = timed_call(group._batch._run, core)
     timed = TimedVecEnv(base)
     outer = TimedVecEnv(timed if interface is None else interface.wrap(timed))
     model = PPO(policy, outer, seed=seed, device="cpu", verbose=0, **params)
     steps = rollouts * params["n_steps"] * outer.num_envs
     model.learn(params["n_steps"] * outer.num_envs)  # warm-up: compilation, allocations
-    timed.seconds = outer.seconds = 0.0
+    timed.seconds = outer.seconds = core[0] = 0.0
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
     return {"kind": kind, "n_envs": outer.num_envs, "steps": steps, "wall_s": wall,
             "steps_per_s": steps / wall, "env_share": timed.seconds / wall,
+            "core_share": core[0] / wall if kind == "batched" else None,
             "interface_share": (outer.seconds - timed.seconds) / wall}
+
+
+def timed_call(function, seconds: list[float]):
+    """``function`` adding the seconds of each call to ``seconds[0]``."""
+    def timed(*args):
+        t0 = time.perf_counter()
+        function(*args)
+        seconds[0] += time.perf_counter() - t0
+
+    return timed
 
 
 def main() -> None:
@@ -115,13 +131,14 @@ def main() -> None:
         overrides[key] = yaml.safe_load(value)
     print(f"{args.config} on {' '.join(args.models)} {' '.join(args.set)}")
     print(f"{'vec env':<10} {'cars':>5} {'steps':>8} {'wall [s]':>9} {'steps/s':>9} "
-          f"{'env share':>10} {'interface':>10}")
+          f"{'env share':>10} {'core':>6} {'interface':>10}")
     for n in args.n_envs:
         rows = [run(kind, args.rollouts, n, config=args.config, models=args.models,
                     overrides=overrides) for kind in ("batched", "dummy")]
         for r in rows:
             print(f"{r['kind']:<10} {r['n_envs']:>5} {r['steps']:>8} {r['wall_s']:>9.1f} "
                   f"{r['steps_per_s']:>9.0f} {r['env_share']:>9.0%} "
+                  f"{'' if r['core_share'] is None else format(r['core_share'], '.0%'):>6} "
                   f"{r['interface_share']:>9.0%}")
         print(f"  {rows[0]['n_envs']} cars: batched / DummyVecEnv training throughput "
               f"{rows[0]['steps_per_s'] / rows[1]['steps_per_s']:.2f} x")

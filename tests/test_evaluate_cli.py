@@ -49,6 +49,9 @@ def test_bad_policy_gives_a_clear_error_and_exit_code(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["evaluate", "--policy", "slip_tracking", "--suite", "huge", "--out",
               str(tmp_path)])
+    assert main(["evaluate", "--policy", "pretrained:ppo", "--suite", "quick", "--out",
+                 str(tmp_path / "t"), "--torch-threads", "0"]) == 2
+    assert "--torch-threads must be >= 1, got 0" in capsys.readouterr().err
 
 
 def _zip(path, members):
@@ -66,8 +69,8 @@ def test_a_corrupt_zip_is_one_line_saying_what_it_is(tmp_path):
          "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and done.stdout == ""
     assert done.stderr.splitlines() == [
-        f"error: {str(junk)!r} is not a zip archive; expected a PPO, SAC or TD3 model saved "
-        "by stable-baselines3 (model.save)"]
+        f"error: {str(junk)!r} is not a zip archive; expected a PPO, SAC, TD3 or RecurrentPPO "
+        "(sb3-contrib) model saved by stable-baselines3 (model.save)"]
     assert not (tmp_path / "out").exists()  # refused before anything is written
 
 

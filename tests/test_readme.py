@@ -96,6 +96,10 @@ SHORT_FORMS = {
     "peak_seeking --suite standard --action-mode valve --out runs/eval_ppo_valve":
         "python -m train evaluate --policy pretrained:ppo_valve rule_based --suite quick "
         "--action-mode valve --out runs/eval_ppo_valve --no-plots",
+    "python -m train train --algo recurrent_ppo --seed 0 --timesteps 1500000 "
+    "--out runs/recurrent_ppo":
+        "python -m train train --algo recurrent_ppo --models parameter_based --seed 0 "
+        "--timesteps 1000 --out runs/recurrent_ppo",
     # run as it stands, in a fresh interpreter, by tests/test_sweep.py (the embedded
     # sweep, its retried crash and its resume; a slow test): a minute or two, not twice
     "python -m train sweep --config train/sweeps/smoke.yml --out runs/sweep_smoke": None,

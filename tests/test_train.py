@@ -12,7 +12,7 @@ from envs.friction import surfaces
 from train.__main__ import main
 from train.evaluate import run_episode
 from train.scenarios import Scenario
-from train.train import load_hyperparams, train
+from train.train import LinearSchedule, load_hyperparams, schedules, train
 
 TINY = """
 QuarterCarBraking-v0:
@@ -26,6 +26,7 @@ QuarterCarBraking-v0:
   n_steps: 32
   batch_size: 96
   n_epochs: 2
+  learning_rate: lin_3.0e-4
   policy_kwargs: {net_arch: [16, 16]}
 """
 
@@ -53,6 +54,7 @@ def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_c
     assert checkpoints
     model = PPO.load(final, device="cpu")
     assert model.num_timesteps >= 768
+    assert model.learning_rate(0.25) == pytest.approx(0.75e-4)  # lin_3.0e-4, saved
     # the rate interface travels with the model: as_env_policy rebuilds it
     interface = RateInterface.from_dict(model.rate_interface)
     assert interface.max_step == 0.05 and interface.history == 2
@@ -143,3 +145,13 @@ def test_bad_held_out_surfaces_give_one_clear_line(tmp_path, capsys, held, match
             "--hold-out-surfaces", *held, "--out", str(tmp_path / "x")]
     assert main(argv) == 2
     assert match in capsys.readouterr().err
+
+
+def test_schedules_decay_linearly_and_a_bad_one_names_itself():
+    params = schedules({"learning_rate": "lin_3.0e-4", "clip_range": 0.2, "n_steps": 8})
+    assert params["learning_rate"] == LinearSchedule(3.0e-4) and params["clip_range"] == 0.2
+    assert params["learning_rate"](1.0) == 3.0e-4 and params["learning_rate"](0.0) == 0.0
+    for bad in ("lin_x", "lin_-1", "exp_0.1", "lin_nan"):
+        with pytest.raises(ValueError, match=rf"learning_rate must be a number or 'lin_X' "
+                                             rf"\(X > 0 decaying linearly to 0\), got '{bad}'"):
+            schedules({"learning_rate": bad})

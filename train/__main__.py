@@ -26,8 +26,10 @@ def main(argv=None) -> int:
     ev.add_argument("--action-mode", default="pressure", choices=list(ACTION_MODES),
                     help="the env's action mode for every scenario (valve: on the "
                          "hydraulic modulator)")
+    ev.add_argument("--torch-threads", type=int, default=1,
+                    help="torch CPU threads of learned policies (default 1: fastest here)")
     tr = sub.add_parser("train", help="train an SB3 agent on the batched core")
-    tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3"])
+    tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "recurrent_ppo"])
     tr.add_argument("--config", type=Path, help="hyperparameter YAML (default: shipped)")
     tr.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE")
     tr.add_argument("--models", nargs="+", help="friction models to train on (default: all)")
@@ -100,7 +102,7 @@ def main(argv=None) -> int:
 
             evaluate(args.policy, args.suite, args.out, seed=args.seed,
                      plots=not args.no_plots, videos=args.videos,
-                     action_mode=args.action_mode)
+                     action_mode=args.action_mode, torch_threads=args.torch_threads)
         else:
             from .train import TRAINING_MODELS, parse_env_kwargs, train
 

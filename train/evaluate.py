@@ -54,7 +54,7 @@ ENCODING = 2  # videos at most that ffmpeg may still be completing while episode
 
 def load_policy(spec: str, env):
     """A controller by name, a shipped policy (``pretrained:<name>``), or an SB3 model
-    from a ``.zip`` path (PPO, SAC or TD3: :func:`agents.pretrained.load_sb3_model`,
+    from a ``.zip`` path (PPO, SAC, TD3, RecurrentPPO: :func:`agents.pretrained.load_sb3_model`,
     whose ``ValueError`` says what a file that is none of them is)."""
     if spec in CONTROLLERS:
         return make_controller(spec, env)
@@ -119,8 +119,11 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
     trace = {k: [info[k]] for k in keys}
     terminated = truncated = False
     frames = EpisodeVideo(env, video, wait=encoding is None) if video else None
+    state, start = None, np.ones(1, dtype=bool)  # a recurrent policy's memory, carried
     while not (terminated or truncated):
-        action, _ = policy.predict(obs, deterministic=True)
+        action, state = policy.predict(obs, state=state, episode_start=start,
+                                       deterministic=True)
+        start = np.zeros(1, dtype=bool)
         obs, _, terminated, truncated, info = env.step(action)
         for k in keys:
             trace[k].append(info[k])
@@ -349,12 +352,19 @@ def in_action_mode(scenarios: list[Scenario], action_mode: str) -> list[Scenario
 @progress.timed
 def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
              plots: bool = True, videos: bool = False,
-             action_mode: str = "pressure") -> list[dict]:
+             action_mode: str = "pressure", torch_threads: int = 1) -> list[dict]:
     """Run every policy on every scenario of ``suite`` in ``action_mode``
     (:func:`in_action_mode`); write the files (module doc), the videos too with
-    ``videos``."""
+    ``videos``. Learned policies run on ``torch_threads`` CPU threads (1: the fastest
+    for these small networks, one step at a time; more contend for the cores)."""
+    if isinstance(torch_threads, bool) or not isinstance(torch_threads, int) or torch_threads < 1:
+        raise ValueError(f"--torch-threads must be >= 1, got {torch_threads!r}")
     scenarios = in_action_mode(get_suite(suite), action_mode)
     learned = {p: load_policy(p, None) for p in policies if p not in CONTROLLERS}
+    if learned:
+        import torch
+
+        torch.set_num_threads(torch_threads)
     out.mkdir(parents=True, exist_ok=True)
     (out / "run.json").write_text(json.dumps(
         {"policies": policies, "suite": suite, "seed": seed, "argv": sys.argv}, indent=2))

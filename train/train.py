@@ -30,10 +30,12 @@ stamp (:mod:`train.progress`).
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import sys
 import time
+from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
 
@@ -44,6 +46,7 @@ from agents.controllers import make_controller
 from agents.interfaces import interface_from_dict
 from agents.mixed_vec_env import MixedBrakingVecEnv
 from agents.pressure_rate import ObservationScale, RateInterface
+from agents.pretrained import sb3_class
 from agents.residual import ResidualInterface
 from agents.sb3_vec_env import BrakingVecEnv
 from agents.slip_target import SlipTargetInterface
@@ -63,7 +66,10 @@ from envs.friction import (
 from . import progress
 from .warm_start import warm_start
 
-ALGOS = ("ppo", "sac", "td3")
+# --algo: SB3's class of each (agents.pretrained.sb3_class); recurrent_ppo is sb3-contrib's
+ALGO_CLASSES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "recurrent_ppo": "RecurrentPPO"}
+ALGOS = tuple(ALGO_CLASSES)
+OFF_POLICY = ("sac", "td3")  # their checkpoints keep the replay buffer
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 ROADS = {
     "range": {"theta": (1.0, 4.0)},
@@ -115,6 +121,39 @@ def load_hyperparams(algo: str, config: Path | None = None) -> dict:
     if not params:
         raise ValueError(f"{path}: no entry for {ENV_ID!r} nor 'default'")
     return params
+
+
+SCHEDULED = ("learning_rate", "clip_range")  # hyperparameters that may decay over the run
+
+
+@dataclass(frozen=True)
+class LinearSchedule:
+    """``start`` decaying linearly to 0 over the run: SB3's schedule, a function of the
+    progress remaining (1 at the start, 0 at the end)."""
+
+    start: float
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.start * progress_remaining
+
+
+def schedules(params: dict) -> dict:
+    """``params`` with ``"lin_X"`` (rl-baselines3-zoo's notation) in ``SCHEDULED`` keys as
+    :class:`LinearSchedule` ``X``; a ``ValueError`` names a malformed one."""
+    out = dict(params)
+    for key in SCHEDULED:
+        value = out.get(key)
+        if not isinstance(value, str):
+            continue
+        try:
+            start = float(value.removeprefix("lin_")) if value.startswith("lin_") else None
+        except ValueError:
+            start = None
+        if start is None or not math.isfinite(start) or start <= 0:
+            raise ValueError(f"{key} must be a number or 'lin_X' (X > 0 decaying linearly to "
+                             f"0), got {value!r}")
+        out[key] = LinearSchedule(start)
+    return out
 
 
 def parse_env_kwargs(pairs: list[str]) -> dict:
@@ -323,7 +362,6 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     bit-reproducible for a given seed. A non-empty ``out`` is refused unless ``resume``
     or ``overwrite`` (:func:`prepare_out`). ``held_out``: surface presets never trained
     on (:func:`surface_roads`). Phases and progress go to stderr (:mod:`train.progress`)."""
-    import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecMonitor
@@ -339,18 +377,20 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
         raise ValueError(f"--torch-threads must be >= 1, got {torch_threads}")
     torch.set_num_threads(torch_threads)
     params = load_hyperparams(algo, config)
+    schedules(params)  # a malformed schedule fails before anything is written
     env_kwargs = {**params.pop("env_kwargs", {}), **(env_kwargs or {})}
     resolve_config(env_kwargs)  # the YAML's entries are checked like --env-kwargs
     groups = training_groups(models, env_kwargs, held_out)
     n_envs = int(params.pop("n_envs", 8))
-    cls = getattr(sb3, algo.upper())
+    cls = sb3_class(ALGO_CLASSES[algo])
+    name = ALGO_CLASSES[algo]
     model = None
     if resume is not None:
         if not Path(resume).is_file():
             raise ValueError(f"checkpoint {str(resume)!r} does not exist")
         model = cls.load(resume, device="cpu", tensorboard_log=str(out / "tb"))
     cars = max(n_envs // len(groups), 1) * len(groups)  # as make_env splits them
-    progress.say(f"setting up {algo.upper()} in {out}: {cars} cars over {len(groups)} "
+    progress.say(f"setting up {name} in {out}: {cars} cars over {len(groups)} "
                  f"groups ({len(models)} friction models x {len(ROADS)} roads)")
     progress.compile_models(models)
     interface = rate_interface(params, groups, n_envs, seed, model)
@@ -376,7 +416,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     else:
         policy = params.pop("policy", "MlpPolicy")
         model = cls(policy, env, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
-                    verbose=0, **params)
+                    verbose=0, **schedules(params))
         if warm is not None:
             fit = warm_start(model, make_env(groups, n_envs, seed + 20_000), interface,
                              seed=seed, **warm)
@@ -385,7 +425,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     model.rate_interface = None if interface is None else interface.to_dict()
     callbacks = [
         CheckpointCallback(max(checkpoint_freq // env.num_envs, 1), str(out / "checkpoints"),
-                           name_prefix="model", save_replay_buffer=algo != "ppo"),
+                           name_prefix="model", save_replay_buffer=algo in OFF_POLICY),
         EvalCallback(eval_env, n_eval_episodes=n_eval_episodes,
                      eval_freq=max(eval_freq // env.num_envs, 1),
                      best_model_save_path=str(out / "best"), log_path=str(out / "eval"),
@@ -402,9 +442,9 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
                      f"of {chunk:,}: {chunk // model.n_envs} periods of {model.n_envs} cars)")
         else:
             steps = f"{run:,} steps"
-        progress.say(f"training {algo.upper()} for {steps}, evaluating every "
+        progress.say(f"training {name} for {steps}, evaluating every "
                      f"{max(eval_freq // env.num_envs, 1) * env.num_envs:,} steps")
-        model.learn(remaining, callback=[*callbacks, steps_bar(run, algo.upper())],
+        model.learn(remaining, callback=[*callbacks, steps_bar(run, name)],
                     reset_num_timesteps=resume is None, tb_log_name=algo)
     else:
         progress.say(f"the checkpoint has {model.num_timesteps:,} steps already: nothing "

@@ -9,6 +9,7 @@
 #   obs_history         the network also sees the last obs_history - 1 one-step changes
 #   warm_start          fit the fresh policy and value function to a controller driving
 #                       the training groups before PPO starts (train.warm_start)
+# learning_rate and clip_range may be "lin_X": X decaying linearly to 0 over the run.
 QuarterCarBraking-v0:
   n_envs: 48            # split evenly over the 12 training groups (models x roads)
   policy: MlpPolicy
