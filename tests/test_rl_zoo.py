@@ -10,6 +10,9 @@ import yaml
 from train.train import ALGOS, HYPERPARAMS_DIR
 
 ZOO_DIR = HYPERPARAMS_DIR / "zoo"
+# the algorithms with a zoo file: recurrent_ppo.yml's residual actions have no zoo wrapper
+# (the zoo files' is the rate interface's)
+ZOO_ALGOS = tuple(a for a in ALGOS if a != "recurrent_ppo")
 # keys of train/hyperparams/*.yml that only python -m train train reads (train.train)
 PROJECT_ONLY = {"max_pressure_step", "scale_observations", "obs_history", "warm_start"}
 # keys of the zoo files that the project's files express otherwise (or not at all)
@@ -26,7 +29,7 @@ def _tables(algo: str) -> tuple[dict, dict]:
     return ours, zoo
 
 
-@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("algo", ZOO_ALGOS)
 def test_zoo_hyperparameters_agree_with_the_project_files(algo):
     ours, zoo = _tables(algo)
     header = (ZOO_DIR / f"{algo}.yml").read_text().split("\n" + next(iter(zoo)), 1)[0]
@@ -72,7 +75,7 @@ def _zoo_train(algo: str, folder, steps: int = 256):
 
 
 @pytest.mark.parametrize("algo", [a if a == "ppo" else pytest.param(a, marks=pytest.mark.slow)
-                                  for a in ALGOS])
+                                  for a in ZOO_ALGOS])
 def test_rl_zoo_trains_from_the_zoo_file(algo, tmp_path):
     pytest.importorskip("rl_zoo3")
     import stable_baselines3 as sb3
