@@ -82,13 +82,11 @@ def configs_of_cars(cars: list[dict] | None, base: dict, options: dict | None = 
 
 
 class _Road:
-    """The cars of a batch under one config, and what stepping them needs of it: their
+    """One distinct config of a batch's cars and what stepping them needs of it: their
     theta and surface profiles, the surface records, whether they are noisy."""
 
-    def __init__(self, config: dict, rows: list[int], model) -> None:
+    def __init__(self, config: dict, model) -> None:
         self.config = config
-        lo, hi = rows[0], rows[-1] + 1
-        self.rows = slice(lo, hi) if hi - lo == len(rows) else np.array(rows)
         theta, surface = config["theta"], config["surface"]
         self.profile = theta if isinstance(theta, RoadProfile) else None
         self.surface_profile = surface if isinstance(surface, SurfaceProfile) else None
@@ -120,9 +118,7 @@ def _roads(configs: list[dict], model) -> tuple[list[_Road], list[int]]:
         if j == len(distinct):
             distinct.append(cfg)
         car_road.append(j)
-    roads = [_Road(cfg, [i for i, r in enumerate(car_road) if r == j], model)
-             for j, cfg in enumerate(distinct)]
-    return roads, car_road
+    return [_Road(cfg, model) for cfg in distinct], car_road
 
 
 def _simulator(config: dict, n: int) -> Simulator:
