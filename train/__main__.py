@@ -8,6 +8,7 @@ from pathlib import Path
 
 from envs.actions import ACTION_MODES
 
+from . import ALGO_CLASSES
 from .scenarios import SUITES
 
 
@@ -29,7 +30,7 @@ def main(argv=None) -> int:
     ev.add_argument("--torch-threads", type=int, default=1,
                     help="torch CPU threads of learned policies (default 1: fastest here)")
     tr = sub.add_parser("train", help="train an SB3 agent on the batched core")
-    tr.add_argument("--algo", required=True, choices=["ppo", "sac", "td3", "recurrent_ppo"])
+    tr.add_argument("--algo", required=True, choices=list(ALGO_CLASSES))
     tr.add_argument("--config", type=Path, help="hyperparameter YAML (default: shipped)")
     tr.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE")
     tr.add_argument("--models", nargs="+", help="friction models to train on (default: all)")

@@ -63,11 +63,9 @@ from envs.friction import (
     surfaces,
 )
 
-from . import progress
+from . import ALGO_CLASSES, progress
 from .warm_start import warm_start
 
-# --algo: SB3's class of each (agents.pretrained.sb3_class); recurrent_ppo is sb3-contrib's
-ALGO_CLASSES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "recurrent_ppo": "RecurrentPPO"}
 ALGOS = tuple(ALGO_CLASSES)
 OFF_POLICY = ("sac", "td3")  # their checkpoints keep the replay buffer
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
@@ -382,8 +380,8 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     resolve_config(env_kwargs)  # the YAML's entries are checked like --env-kwargs
     groups = training_groups(models, env_kwargs, held_out)
     n_envs = int(params.pop("n_envs", 8))
-    cls = sb3_class(ALGO_CLASSES[algo])
     name = ALGO_CLASSES[algo]
+    cls = sb3_class(name)
     model = None
     if resume is not None:
         if not Path(resume).is_file():
