@@ -40,6 +40,8 @@ from pathlib import Path
 
 import yaml
 
+from . import ALGO_CLASSES
+
 # the env, the trainer and SB3 are imported where they are used: a Ray worker that only
 # reports an earlier result, and the driver's trial names, never load them
 SWEEP_KEYS = ("algo", "timesteps", "suite", "hyperparams", "env_kwargs", "models",
@@ -134,9 +136,9 @@ def _no_numeric_strings(source: str, key: str, value) -> None:
 
 
 def _hyperparam_names(algo: str) -> tuple[str, ...]:
-    import stable_baselines3 as sb3
+    from agents.pretrained import sb3_class
 
-    params = inspect.signature(getattr(sb3, algo.upper()).__init__).parameters
+    params = inspect.signature(sb3_class(ALGO_CLASSES[algo]).__init__).parameters
     return tuple(p for p in params if p not in _SET_BY_TRAIN) + INTERFACE_KEYS
 
 
@@ -149,7 +151,7 @@ def _check_hyperparams(source: str, where: str, algos, names) -> None:
                       "env_kwargs (and grid.env_kwargs), not in hyperparams")
             if name not in valid:
                 _fail(source, f"{where}.{name}",
-                      f"unknown hyperparameter of {algo.upper()}; valid: {list(valid)}")
+                      f"unknown hyperparameter of {ALGO_CLASSES[algo]}; valid: {list(valid)}")
 
 
 def _check_env_kwargs(source: str, where: str, kwargs: dict) -> None:
