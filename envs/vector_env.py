@@ -56,7 +56,8 @@ def sub_env_seeds(seed, n: int) -> list:
 class QuarterCarBrakingVectorEnv(VectorEnv):
     """``gymnasium.make_vec("QuarterCarBraking-v0", num_envs=N, **config)``.
 
-    All N cars share one config (the keys of :func:`envs.config.default_config`) and are
+    All N cars share one config (the keys of :func:`envs.config.default_config`), each
+    with its own overrides of the ``CAR_KEYS`` when ``cars`` is given (below), and are
     stepped by one call of the compiled core. Sub-env ``i`` draws its roads, speeds and
     noise from its own generator: seeded with ``S`` the vector env reproduces, car by
     car, single envs seeded ``S + i``.
