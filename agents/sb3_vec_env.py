@@ -34,8 +34,9 @@ class BrakingVecEnv(VecEnv):
 
     Reset options (``set_options({...})`` before ``reset()``, the same for every sub-env)
     override the config for every car from that reset on, autoresets included, until the
-    next ``reset()`` (without options: the construction config). So all cars share one
-    config at any time and an autoreset never changes a car that is mid-episode.
+    next ``reset()`` (without options: the construction config). So each car's config is
+    fixed from one reset to the next and an autoreset never changes a car that is
+    mid-episode.
 
     ``cars``: one dict of overrides per car (keys of ``envs.batch.CAR_KEYS`` only: theta,
     surface, v0, omega_noise, observer and the observer's initial offsets), on top of
