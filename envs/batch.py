@@ -122,6 +122,9 @@ def _roads(configs: list[dict], model) -> tuple[list[_Road], list[int]]:
 
 
 def _simulator(config: dict, n: int) -> Simulator:
+    """The batch's simulator: its state arrays and shared physics. The batch steps each
+    group of cars with the group's own observer constants and noise level
+    (``BrakingBatch._physics_groups``), not with the simulator's (car 0's at its build)."""
     return Simulator(
         config["friction_model"], n, observer=config["observer"],
         control_dt=config["control_dt"], physics_dt=config["physics_dt"],

@@ -37,7 +37,7 @@ from agents.controllers import CONTROLLERS, make_controller
 from agents.pretrained import as_env_policy, load_pretrained, load_sb3_model, pretrained_names
 from envs.render import Mp4Writer, frame_skip
 
-from . import progress
+from . import check_torch_threads, progress
 from .scenarios import Scenario, get_suite, ideal_distance, locked_ideal_distance
 
 RESULT_COLUMNS = (
@@ -357,8 +357,7 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
     (:func:`in_action_mode`); write the files (module doc), the videos too with
     ``videos``. Learned policies run on ``torch_threads`` CPU threads (1: the fastest
     for these small networks, one step at a time; more contend for the cores)."""
-    if isinstance(torch_threads, bool) or not isinstance(torch_threads, int) or torch_threads < 1:
-        raise ValueError(f"--torch-threads must be >= 1, got {torch_threads!r}")
+    check_torch_threads(torch_threads)
     scenarios = in_action_mode(get_suite(suite), action_mode)
     learned = {p: load_policy(p, None) for p in policies if p not in CONTROLLERS}
     if learned:

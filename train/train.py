@@ -63,7 +63,7 @@ from envs.friction import (
     surfaces,
 )
 
-from . import ALGO_CLASSES, progress
+from . import ALGO_CLASSES, check_torch_threads, progress
 from .warm_start import warm_start
 
 ALGOS = tuple(ALGO_CLASSES)
@@ -371,9 +371,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
             raise ValueError(f"unknown friction model {m!r}; valid: {sorted(FRICTION_MODELS)}")
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
-    if torch_threads < 1:
-        raise ValueError(f"--torch-threads must be >= 1, got {torch_threads}")
-    torch.set_num_threads(torch_threads)
+    torch.set_num_threads(check_torch_threads(torch_threads))
     params = load_hyperparams(algo, config)
     schedules(params)  # a malformed schedule fails before anything is written
     env_kwargs = {**params.pop("env_kwargs", {}), **(env_kwargs or {})}
