@@ -8,21 +8,42 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from .sb3_vec_env import BrakingVecEnv
+from envs.batch import load_actions
+
+from .sb3_vec_env import BrakingVecEnv, end_of_period
 
 
 class MixedBrakingVecEnv(VecEnv):
     """Concatenation of :class:`BrakingVecEnv` groups; sub-env indices run group after
-    group. ``seed(S)`` seeds car ``i`` (over all groups) with ``S + i``."""
+    group. ``seed(S)`` seeds car ``i`` (over all groups) with ``S + i``.
+
+    A step checks the actions once, runs each group's compiled call on its rows, and does
+    the SAME_STEP bookkeeping once for every car (:func:`agents.sb3_vec_env.end_of_period`):
+    the same results as stepping the groups one by one. The groups must share the action
+    space, ``max_episode_steps`` and ``full_info``."""
 
     def __init__(self, groups: list[BrakingVecEnv]) -> None:
         if not groups:
             raise ValueError("MixedBrakingVecEnv needs at least one group")
+        first = groups[0]
+        for k, g in enumerate(groups):
+            differ = [name for name in ("action_space", "max_episode_steps", "full_info")
+                      if getattr(g, name) != getattr(first, name)]
+            if differ:
+                raise ValueError(f"MixedBrakingVecEnv: group {k} differs from group 0 in "
+                                 f"{differ}; the groups must share them")
         self.groups = groups
         self.render_mode = None
         self._bounds = np.cumsum([0] + [g.num_envs for g in groups])
-        super().__init__(int(self._bounds[-1]), groups[0].observation_space,
-                         groups[0].action_space)
+        super().__init__(int(self._bounds[-1]), first.observation_space, first.action_space)
+        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._actions = np.zeros((self.num_envs, 1))
+        self._valve = first._batch._valve
+        self._cars_of = [(g, j) for g in groups for j in range(g.num_envs)]
+        self._rows = []  # each group's rows of the actions
+        for g, sl in zip(groups, self._slices(), strict=True):
+            g._elapsed = self._elapsed[sl]  # views: end_of_period counts for every group
+            self._rows.append(self._actions[sl])
 
     def _slices(self):
         return [slice(a, b) for a, b in zip(self._bounds[:-1], self._bounds[1:], strict=True)]
@@ -38,17 +59,12 @@ class MixedBrakingVecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        actions = np.asarray(actions).reshape(self.num_envs, -1)
-        for g, sl in zip(self.groups, self._slices(), strict=True):
-            g.step_async(actions[sl])
+        load_actions(actions, self._actions, self._valve)
 
     def step_wait(self):
-        parts = [g.step_wait() for g in self.groups]
-        obs = np.concatenate([p[0] for p in parts])
-        rewards = np.concatenate([p[1] for p in parts])
-        dones = np.concatenate([p[2] for p in parts])
-        infos = [i for p in parts for i in p[3]]
-        return obs, rewards, dones, infos
+        for g, rows in zip(self.groups, self._rows, strict=True):
+            g._batch.step(rows)
+        return end_of_period(self.groups, self._cars_of, self._elapsed)
 
     def close(self) -> None:
         for g in self.groups:

@@ -66,6 +66,7 @@ class BrakingVecEnv(VecEnv):
         self.full_info = full_info
         self._rngs: list = [None] * num_envs
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
+        self._cars_of = [(self, i) for i in range(num_envs)]  # see end_of_period
         self._actions = None  # set by step_async
         super().__init__(
             num_envs,
@@ -101,36 +102,18 @@ class BrakingVecEnv(VecEnv):
         self._actions = self._batch.load_actions(actions)
 
     def step_wait(self):
-        batch = self._batch
-        batch.step(self._actions)
-        terminated = batch.info_values[I_V] <= batch.sim.v_stop
-        self._elapsed += 1
-        truncated = np.zeros(self.num_envs, dtype=bool)
-        if self.max_episode_steps is not None:
-            truncated = self._elapsed >= self.max_episode_steps
-        dones = terminated | truncated
-        obs = batch.observations()
-        rewards = batch.reward.astype(np.float32)
-        if self.full_info:
-            infos = [batch.info(i) for i in range(self.num_envs)]
-            for info in infos:
-                info["TimeLimit.truncated"] = False
-        else:
-            infos = [{"TimeLimit.truncated": False} for _ in range(self.num_envs)]
-        done_idx = np.flatnonzero(dones)
-        for i in done_idx:
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-            infos[i]["terminal_observation"] = obs[i].copy()
-        if done_idx.size:
-            for i in done_idx:
-                batch.reset_car(int(i), self._rngs[i])
-                self._elapsed[i] = 0
-                self.reset_infos[i] = self._info(int(i))
-            obs[done_idx] = batch.observations()[done_idx]
+        self._batch.step(self._actions)
+        obs, rewards, dones, infos = end_of_period([self], self._cars_of, self._elapsed)
         if self._renderer is not None:
-            self._renderer.restart(done_idx)
-            self._renderer.record(batch.info_values)
+            self._renderer.restart(np.flatnonzero(dones))
+            self._renderer.record(self._batch.info_values)
         return obs, rewards, dones, infos
+
+    def _restart(self, i: int) -> None:
+        """Start car ``i``'s next episode (an autoreset)."""
+        self._batch.reset_car(i, self._rngs[i])
+        self._elapsed[i] = 0
+        self.reset_infos[i] = self._info(i)
 
     def render(self, mode: str | None = None) -> np.ndarray | None:
         """Car 0's frame, or the first ``render_cars`` cars' in a grid (``rgb_array``);
@@ -179,6 +162,43 @@ class BrakingVecEnv(VecEnv):
     def car_configs(self) -> list[dict]:
         """Every car's resolved config (the shared ``config`` with the car's overrides)."""
         return self._batch.car_configs
+
+
+def end_of_period(envs: list[BrakingVecEnv], cars_of: list[tuple], elapsed: np.ndarray):
+    """SB3's step results ``(obs, rewards, dones, infos)`` of the cars of ``envs``, env
+    after env, once each env's batch has stepped a period, with SAME_STEP autoreset (module
+    docstring). ``cars_of[i]``: car ``i``'s ``(env, index in env)``; ``elapsed``: the
+    cars' step counts, of which each env's ``_elapsed`` is a view. The envs share
+    ``max_episode_steps`` and ``full_info``."""
+    batches = [env._batch for env in envs]
+    if len(batches) == 1:
+        batch = batches[0]
+        terminated = batch.info_values[I_V] <= batch.sim.v_stop
+        obs = batch.observations()
+        rewards = batch.reward.astype(np.float32)
+    else:
+        terminated = np.concatenate([b.info_values[I_V] <= b.sim.v_stop for b in batches])
+        obs = np.concatenate([b.observation_values for b in batches])
+        rewards = np.concatenate([b.reward for b in batches]).astype(np.float32)
+    elapsed += 1
+    first = envs[0]
+    dones = terminated
+    if first.max_episode_steps is not None:
+        truncated = elapsed >= first.max_episode_steps
+        dones = terminated | truncated
+    if first.full_info:
+        infos = [b.info(i) for b in batches for i in range(b.n)]
+        for info in infos:
+            info["TimeLimit.truncated"] = False
+    else:
+        infos = [{"TimeLimit.truncated": False} for _ in range(elapsed.size)]
+    for i in np.flatnonzero(dones):
+        infos[i]["TimeLimit.truncated"] = bool(not terminated[i])
+        infos[i]["terminal_observation"] = obs[i].copy()
+        env, j = cars_of[i]
+        env._restart(j)
+        obs[i] = env._batch.observation_values[j]
+    return obs, rewards, dones, infos
 
 
 def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, full_info: bool = True,

@@ -18,9 +18,10 @@ from . import core, readout
 from .actions import MODE_VALVE, check_valves, mode_id
 from .actuator import ACTUATOR_KEYS
 from .config import resolve_config
+from .friction.base import N_SURFACE
 from .friction.presets import SurfaceFrictionModel
 from .readout import INFO_KEYS, N_INFO, REWARD_TERMS
-from .road import RoadProfile, SurfaceProfile, piece_table, pieces_now
+from .road import RoadProfile, SurfaceProfile, piece_table
 from .simulator import Simulator, observer_constants_row
 
 _PHYSICS_KEYS = ("friction_model", "control_dt", "physics_dt", "v_stop") + ACTUATOR_KEYS
@@ -159,6 +160,32 @@ def _info_dict(values: list) -> dict:
     }
 
 
+def load_actions(actions, out: np.ndarray, valve: bool) -> np.ndarray:
+    """Copy a batch of actions (``n = len(out)`` numbers, shape (n,) or (n, 1)) into
+    ``out`` (float64, (n, 1)) and return it; a ``ValueError`` names what is wrong unless
+    they are ``n`` finite numbers (``n`` of 0, 1 and 2 when ``valve``)."""
+    n = out.shape[0]
+    a = np.asarray(actions)
+    if a.dtype.kind not in "biuf":
+        what = "valve actions (0, 1 or 2)" if valve else "finite numbers in [-1, 1]"
+        raise ValueError(
+            f"actions must be {n} {what} (an array of shape "
+            f"({n}, 1) or ({n},)), got {a.tolist()!r:.80} of dtype {a.dtype}"
+        )
+    if a.size != n or (a.ndim == 2 and a.shape[1] != 1) or a.ndim > 2:
+        raise ValueError(f"actions must have shape ({n}, 1), got {a.shape}")
+    np.copyto(out, a.reshape(n, 1), casting="same_kind")
+    if valve:
+        check_valves(out)
+    elif not readout.all_finite(out):
+        bad = np.flatnonzero(~np.isfinite(out[:, 0]))
+        raise ValueError(
+            f"actions must be finite numbers; sub-envs {bad[:8].tolist()} got "
+            f"{out[bad[:8], 0].tolist()}" + (" ..." if bad.size > 8 else "")
+        )
+    return out
+
+
 class BrakingBatch:
     """The episodes of ``n`` cars under one resolved config (see :mod:`envs.config`), or
     under one per car (a list of ``n``) that differ only in the ``CAR_KEYS``; ``config``
@@ -233,21 +260,21 @@ class BrakingBatch:
         self._rc = readout.episode_constants(config, self.sim.vehicle.r)
         self._roads, self._car_road = _roads(configs, self.sim.model)
         self._theta_pieces = self._pieces(
-            lambda road: road.profile, lambda road: road.profile.thetas[:, None])
+            lambda road: road.profile, lambda road: road.profile.thetas[:, None], 1)
         self._surface_pieces = self._pieces(lambda road: road.surface_profile,
-                                            lambda road: road.surfaces)
+                                            lambda road: road.surfaces, N_SURFACE)
         self._noisy = [i for i in range(self.n) if configs[i]["omega_noise"] > 0]
         self._noise = np.zeros((self.n, self.sim.n_sub))
         self._physics_groups(configs)
 
-    def _pieces(self, profile_of, values_of) -> tuple | None:
+    def _pieces(self, profile_of, values_of, width: int) -> tuple:
         """``(rows, starts, values)`` of :func:`envs.road.pieces_now` for the cars whose
         road has a profile (``profile_of(road)``, its pieces' values ``values_of(road)``,
-        shape ``(pieces, width)``); None when none has."""
+        shape ``(pieces, width)``); no rows when none has."""
         cars = [(i, self._roads[r]) for i, r in enumerate(self._car_road)
                 if profile_of(self._roads[r]) is not None]
         if not cars:
-            return None
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 1)), np.zeros((0, 1, width))
         rows = np.array([i for i, _ in cars], dtype=np.int64)
         starts = piece_table([profile_of(road).starts for _, road in cars])
         values = np.zeros((len(cars), starts.shape[1], values_of(cars[0][1]).shape[1]))
@@ -307,28 +334,8 @@ class BrakingBatch:
         )
 
     def load_actions(self, actions) -> np.ndarray:
-        """Copy a batch of actions (``n`` numbers, shape (n,) or (n, 1)) into the batch's
-        float64 array (n, 1) and return it; a ``ValueError`` names what is wrong unless
-        they are ``n`` finite numbers (``n`` of 0, 1 and 2 in ``valve`` mode)."""
-        a = np.asarray(actions)
-        if a.dtype.kind not in "biuf":
-            what = "valve actions (0, 1 or 2)" if self._valve else "finite numbers in [-1, 1]"
-            raise ValueError(
-                f"actions must be {self.n} {what} (an array of shape "
-                f"({self.n}, 1) or ({self.n},)), got {a.tolist()!r:.80} of dtype {a.dtype}"
-            )
-        if a.size != self.n or (a.ndim == 2 and a.shape[1] != 1) or a.ndim > 2:
-            raise ValueError(f"actions must have shape ({self.n}, 1), got {a.shape}")
-        np.copyto(self._actions, a.reshape(self.n, 1), casting="same_kind")
-        if self._valve:
-            check_valves(self._actions)
-        elif not readout.all_finite(self._actions):
-            bad = np.flatnonzero(~np.isfinite(self._actions[:, 0]))
-            raise ValueError(
-                f"actions must be finite numbers; sub-envs {bad[:8].tolist()} got "
-                f"{self._actions[bad[:8], 0].tolist()}" + (" ..." if bad.size > 8 else "")
-            )
-        return self._actions
+        """:func:`load_actions` into the batch's own float64 array (n, 1), returned."""
+        return load_actions(actions, self._actions, self._valve)
 
     def step(self, actions: np.ndarray, frozen: np.ndarray | None = None) -> None:
         """Apply ``actions`` (from :meth:`load_actions`) for one control period (a car has
@@ -336,11 +343,6 @@ class BrakingBatch:
 
         Cars listed in ``frozen`` (indices, set at rest by the caller) draw no noise."""
         sim = self.sim
-        distance = sim.plant[:, core.X]
-        if self._theta_pieces is not None:
-            pieces_now(distance, *self._theta_pieces, sim.theta[:, None])
-        if self._surface_pieces is not None:
-            pieces_now(distance, *self._surface_pieces, sim.surface_params)
         noise = sim._no_noise
         if self._noisy:
             noise = self._noise
@@ -356,13 +358,8 @@ class BrakingBatch:
         """:meth:`step` for a batch of one car from a Python float (the single env's hot
         path). Returns ``(observation, reward, terminated, info)``."""
         sim = self.sim
-        road = self._roads[0]
-        if road.profile is not None:
-            sim.theta[0] = road.profile.theta_at(sim.plant[0, core.X])
-        if road.surface_profile is not None:
-            index = road.surface_profile.index_at(sim.plant[0, core.X])
-            sim.surface_params[0] = road.surfaces[index]
-        noise = self.rngs[0].standard_normal((1, sim.n_sub)) if road.noisy else sim._no_noise
+        noisy = self._roads[0].noisy
+        noise = self.rngs[0].standard_normal((1, sim.n_sub)) if noisy else sim._no_noise
         self._actions[0, 0] = action
         self._run(self._actions, noise)
         values = self.info_values[:, 0].tolist()  # one read of the car's column
@@ -377,7 +374,7 @@ class BrakingBatch:
             sim._fp, sim._veh, self._oc, sim.plant, sim.obs, self._cmd, sim.theta,
             sim.surface_params, noise, self._settings, self._st, self._ob, actions, self._rc,
             self.v0, self.d_ref, self._prev, self.info_values, self.observation_values,
-            self._bounds,
+            self._bounds, self._theta_pieces, self._surface_pieces,
         )
 
     # -- read-outs ---------------------------------------------------------------

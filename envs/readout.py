@@ -23,6 +23,7 @@ from observer.kernel import E_Y, MU_HAT, N_OBS, OMEGA_HAT, OMEGA_MEAS, V_HAT
 
 from . import core
 from .actions import command, mode_id
+from .road import pieces_now
 from .simulator import model_binding
 
 OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
@@ -187,10 +188,14 @@ def episode_entry(model_cls, threaded: bool = False):
     """The compiled control period of an episode batch for one friction model class::
 
         step(fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st, ob,
-             actions, rc, v0, d_ref, prev, info, observation, bounds)
+             actions, rc, v0, d_ref, prev, info, observation, bounds, theta_pieces,
+             surface_pieces)
 
-    maps ``actions[N, 1]`` (finite) to the pressure command ``cmd`` of the config's
-    action mode (:func:`envs.actions.command`), runs the
+    first sets the theta and surface records of the cars on a road profile to the piece
+    in force at each car's distance (``*_pieces``: the ``(rows, starts, values)`` of
+    :func:`envs.road.pieces_now`; no rows: none), then maps ``actions[N, 1]`` (finite) to
+    the pressure command ``cmd`` of the config's action mode
+    (:func:`envs.actions.command`), runs the
     core (:func:`envs.core.advance`) and :func:`read_period`, on each group of cars
     ``[bounds[c], bounds[c + 1])`` (:func:`chunk_bounds`) in turn, or, when ``threaded``,
     on numba's threads at once (``parallel=True``: one fork and join per period). Group
@@ -230,7 +235,11 @@ def episode_entry(model_cls, threaded: bool = False):
 
         @nb.njit(_nrt=False, parallel=threaded)
         def step(fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st, ob,
-                 actions, rc, v0, d_ref, prev, info, observation, bounds):
+                 actions, rc, v0, d_ref, prev, info, observation, bounds, theta_pieces,
+                 surface_pieces):
+            distance = plant[:, core.X]
+            pieces_now(distance, *theta_pieces, theta.reshape((theta.size, 1)))
+            pieces_now(distance, *surface_pieces, surface)
             for c in nb.prange(bounds.size - 1):
                 period(
                     bounds[c], bounds[c + 1], fp, veh, oc[c], plant, obs, cmd, theta, surface,

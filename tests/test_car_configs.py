@@ -4,6 +4,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from agents import make_sb3_vec_env
 from agents.mixed_vec_env import MixedBrakingVecEnv
@@ -62,8 +63,8 @@ def test_per_car_configs_give_the_bits_of_one_batch_per_config(model, cars):
 
 def test_native_vector_env_cars_reproduce_single_envs_of_their_configs():
     """``gymnasium.make_vec(..., cars=...)``: car ``i`` against a single env of its own
-    config seeded ``S + i`` (the single env's own piece lookup, ``RoadProfile.theta_at``),
-    reset by hand after each episode as the NEXT_STEP autoreset does."""
+    config seeded ``S + i``, reset by hand after each episode as the NEXT_STEP autoreset
+    does."""
     n, seed, steps = len(LUGRE_CARS), 5, 900
     actions = np.random.default_rng(1).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
     venv = gym.make_vec(ENV_ID, num_envs=n, friction_model="lugre_pseudo_static",
@@ -149,3 +150,46 @@ def test_training_env_is_one_batch_per_friction_model():
     assert env.num_envs == 40 and len(env.groups) == 5
     noisy = [c["omega_noise"] for c in env.groups[0].car_configs]
     assert noisy == [0.0] * 6 + [0.03] * 2
+
+
+def test_mixed_env_of_several_models_equals_dummy_vec_env_step_for_step():
+    """Batches of three friction models behind one ``MixedBrakingVecEnv`` (its actions
+    checked once, the SAME_STEP bookkeeping done once for every car) against SB3's
+    ``DummyVecEnv`` of single envs: observations, rewards, dones and every info entry,
+    ``terminal_observation`` and ``TimeLimit.truncated`` included, over 1500 periods of
+    stops and time limits."""
+    groups = [("lugre_dynamic", 2, {"theta": (1.0, 4.0)}),
+              ("burckhardt", 3, {"theta": 1.0, "surface": ["dry_asphalt", "snow"],
+                                 "omega_noise": 0.03}),
+              ("parameter_based", 1, {"theta": 2.0})]
+    limit = 250  # periods: some stops end at the time limit, some on their own
+    mixed = MixedBrakingVecEnv([BrakingVecEnv(n, max_episode_steps=limit, friction_model=m,
+                                              **{**SHORT, **c}) for m, n, c in groups])
+    dummy = DummyVecEnv([lambda m=m, c=c: gym.make(ENV_ID, max_episode_steps=limit,
+                                                   friction_model=m, **{**SHORT, **c})
+                         for m, n, c in groups for _ in range(n)])
+    mixed.seed(3)
+    dummy.seed(3)
+    np.testing.assert_array_equal(mixed.reset(), dummy.reset())
+    actions = np.random.default_rng(2).uniform(0, 1, (1500, 6, 1)).astype(np.float32)
+    ends = {True: 0, False: 0}  # truncated, terminated
+    for a in actions:
+        o1, r1, d1, i1 = mixed.step(a)
+        o2, r2, d2, i2 = dummy.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        for ours, theirs in zip(i1, i2, strict=True):
+            assert ours.keys() == theirs.keys()
+            for key, value in theirs.items():
+                np.testing.assert_array_equal(ours[key], value, err_msg=key)
+        for i in np.flatnonzero(d1):
+            ends[i1[i]["TimeLimit.truncated"]] += 1
+    assert ends[True] >= 10 and ends[False] >= 10
+
+
+def test_mixed_env_refuses_groups_that_differ_in_what_it_shares():
+    match = r"group 1 differs from group 0 in \['max_episode_steps'\]"
+    with pytest.raises(ValueError, match=match):
+        MixedBrakingVecEnv([BrakingVecEnv(1, **SHORT),
+                            BrakingVecEnv(1, max_episode_steps=50, **SHORT)])

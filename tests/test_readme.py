@@ -8,6 +8,7 @@ import re
 import shlex
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -19,94 +20,105 @@ DOCS = "\n".join(path.read_text() for path in DOC_FILES)
 PACKAGES = ("observer", "envs", "agents", "train")
 
 # Every ``python -m`` command of the documentation (whitespace normalised) and the short form
-# the suite runs, in this order, in one scratch folder: later commands read what earlier
-# ones wrote (runs/ppo_s0, logs/). ``None``: not run here (the suite itself, or a command
-# another test runs in a fresh interpreter, named beside it). Paths into
-# the repository (the zoo's hyperparameter file) are made absolute.
-SHORT_FORMS = {
+# the suite runs. The short forms run in two lanes at once (the machine's two cores), each
+# lane in its order, all in one scratch folder: later commands of a lane read what earlier
+# ones of it wrote (runs/ppo_s0, logs/), and no command reads what the other lane writes.
+# Paths into the repository (the zoo's hyperparameter file) are made absolute.
+LANES = (
+    {
+        "python -m envs": "python -m envs --v0 20",
+        "python -m train paper --out DIR": "python -m train paper --out paper --quick",
+        "python -m train evaluate --policy slip_tracking slip_tracking_oracle peak_seeking "
+        "peak_tracking_oracle rule_based full_pressure --suite standard --out runs/eval":
+            "python -m train evaluate --policy slip_tracking slip_tracking_oracle peak_seeking "
+            "peak_tracking_oracle rule_based full_pressure --suite quick --out runs/eval",
+        "python -m train evaluate --policy slip_tracking slip_tracking_oracle peak_seeking "
+        "peak_tracking_oracle rule_based full_pressure --suite surfaces --out runs/eval_surfaces":
+            "python -m train evaluate --policy slip_tracking --suite surfaces "
+            "--out runs/eval_surfaces --no-plots",
+        "python -m train train --algo ppo --seed 0 --timesteps 3000000 --out runs/ppo_s0":
+            "python -m train train --algo ppo --seed 0 --timesteps 2000 --out runs/ppo_s0",
+        "python -m train train --algo ppo --seed 0 --timesteps 3000000 --models lugre_dynamic "
+        "lugre_pseudo_static --out runs/ppo_heldout_pb":
+            "python -m train train --algo ppo --seed 0 --timesteps 2000 --models lugre_dynamic "
+            "lugre_pseudo_static --out runs/ppo_heldout_pb",
+        "python -m train evaluate --policy runs/ppo_s0/final_model.zip slip_tracking --suite "
+        "standard --out runs/eval_ppo":
+            "python -m train evaluate --policy runs/ppo_s0/final_model.zip slip_tracking "
+            "--suite quick --out runs/eval_ppo",
+        "python -m train.study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study":
+            "python -m train.study --runs runs/ppo_s0 runs/ppo_heldout_pb --suite quick "
+            "--out runs/study",
+    },
+    {
+        "python -m rl_zoo3.train --algo ppo --env QuarterCarBraking-v0 --gym-packages envs "
+        "-conf train/hyperparams/zoo/ppo.yml -f logs":
+            "python -m rl_zoo3.train --algo ppo --env QuarterCarBraking-v0 --gym-packages envs "
+            f"-conf {ROOT / 'train/hyperparams/zoo/ppo.yml'} -f logs -n 256 --seed 0 --device cpu "
+            "--num-threads 1 --eval-freq -1 -params n_envs:2 n_steps:64",
+        "python -m train evaluate --policy "
+        "logs/ppo/QuarterCarBraking-v0_1/QuarterCarBraking-v0.zip --suite standard "
+        "--out runs/eval_zoo":
+            "python -m train evaluate --policy "
+            "logs/ppo/QuarterCarBraking-v0_1/QuarterCarBraking-v0.zip --suite quick "
+            "--out runs/eval_zoo --no-plots",
+        "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs -f logs "
+        "--no-render":
+            "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs "
+            "-f logs --no-render -n 300",
+        "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_residual.yml "
+        "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt magic_formula "
+        "--seed 0 --timesteps 1500000 --out runs/ppo_residual":
+            "python -m train train --algo ppo --config "
+            f"{ROOT / 'train/hyperparams/experiments/ppo_residual.yml'} --models parameter_based "
+            "--seed 0 --timesteps 2000 --out runs/ppo_residual",
+        "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_residual.yml "
+        "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt --hold-out-surfaces "
+        "dry_cobblestone snow --seed 0 --timesteps 1500000 --out runs/ppo_residual_heldout":
+            "python -m train train --algo ppo --config "
+            f"{ROOT / 'train/hyperparams/experiments/ppo_residual.yml'} --models burckhardt "
+            "--hold-out-surfaces dry_cobblestone snow --seed 0 --timesteps 2000 "
+            "--out runs/ppo_residual_heldout",
+        "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_valve.yml "
+        "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt magic_formula "
+        "--seed 0 --timesteps 1500000 --out runs/ppo_valve":
+            "python -m train train --algo ppo --config "
+            f"{ROOT / 'train/hyperparams/experiments/ppo_valve.yml'} --models parameter_based "
+            "--seed 0 --timesteps 2000 --out runs/ppo_valve",
+        "python -m train evaluate --policy runs/ppo_valve/final_model.zip rule_based --suite "
+        "surfaces --action-mode valve --out runs/eval_valve":
+            "python -m train evaluate --policy runs/ppo_valve/final_model.zip rule_based --suite "
+            "quick --action-mode valve --out runs/eval_valve --no-plots",
+        "python -m train train --algo ppo --config train/hyperparams/experiments/"
+        "ppo_valve_residual.yml --seed 0 --timesteps 1500000 --out runs/ppo_valve_residual":
+            "python -m train train --algo ppo --config "
+            f"{ROOT / 'train/hyperparams/experiments/ppo_valve_residual.yml'} --models "
+            "parameter_based --seed 0 --timesteps 2000 --out runs/ppo_valve_residual",
+        "python -m train evaluate --policy pretrained:ppo_valve rule_based slip_tracking "
+        "peak_seeking --suite standard --action-mode valve --out runs/eval_ppo_valve":
+            "python -m train evaluate --policy pretrained:ppo_valve rule_based --suite quick "
+            "--action-mode valve --out runs/eval_ppo_valve --no-plots",
+        "python -m train train --algo recurrent_ppo --seed 0 --timesteps 1500000 "
+        "--out runs/recurrent_ppo":
+            "python -m train train --algo recurrent_ppo --models parameter_based --seed 0 "
+            "--timesteps 1000 --out runs/recurrent_ppo",
+        "python -m train demo --pretrained":
+            "python -m train demo --pretrained --suite quick --out runs/demo_pretrained",
+        "python -m train demo":
+            "python -m train demo --timesteps 2000 --suite quick --out runs/demo",
+    },
+)
+# Documented commands not run here: the suite itself, or a command another test runs in a
+# fresh interpreter (named beside it).
+NOT_RUN = {
     "python -m pytest -q": None,
     "python -m pytest -q -m slow": None,  # the slow runs themselves
     "python -m pytest -q tests/test_observer.py": None,  # a part of the suite itself
-    "python -m envs": "python -m envs --v0 20",
-    "python -m train paper --out DIR": "python -m train paper --out paper --quick",
-    "python -m train evaluate --policy slip_tracking slip_tracking_oracle peak_seeking "
-    "peak_tracking_oracle rule_based full_pressure --suite standard --out runs/eval":
-        "python -m train evaluate --policy slip_tracking slip_tracking_oracle peak_seeking "
-        "peak_tracking_oracle rule_based full_pressure --suite quick --out runs/eval",
-    "python -m train evaluate --policy slip_tracking slip_tracking_oracle peak_seeking "
-    "peak_tracking_oracle rule_based full_pressure --suite surfaces --out runs/eval_surfaces":
-        "python -m train evaluate --policy slip_tracking --suite surfaces "
-        "--out runs/eval_surfaces --no-plots",
-    "python -m train train --algo ppo --seed 0 --timesteps 3000000 --out runs/ppo_s0":
-        "python -m train train --algo ppo --seed 0 --timesteps 2000 --out runs/ppo_s0",
-    "python -m train train --algo ppo --seed 0 --timesteps 3000000 --models lugre_dynamic "
-    "lugre_pseudo_static --out runs/ppo_heldout_pb":
-        "python -m train train --algo ppo --seed 0 --timesteps 2000 --models lugre_dynamic "
-        "lugre_pseudo_static --out runs/ppo_heldout_pb",
-    "python -m train evaluate --policy runs/ppo_s0/final_model.zip slip_tracking --suite "
-    "standard --out runs/eval_ppo":
-        "python -m train evaluate --policy runs/ppo_s0/final_model.zip slip_tracking "
-        "--suite quick --out runs/eval_ppo",
-    "python -m train.study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study":
-        "python -m train.study --runs runs/ppo_s0 runs/ppo_heldout_pb --suite quick "
-        "--out runs/study",
-    "python -m rl_zoo3.train --algo ppo --env QuarterCarBraking-v0 --gym-packages envs "
-    "-conf train/hyperparams/zoo/ppo.yml -f logs":
-        "python -m rl_zoo3.train --algo ppo --env QuarterCarBraking-v0 --gym-packages envs "
-        f"-conf {ROOT / 'train/hyperparams/zoo/ppo.yml'} -f logs -n 256 --seed 0 --device cpu "
-        "--num-threads 1 --eval-freq -1 -params n_envs:2 n_steps:64",
-    "python -m train evaluate --policy logs/ppo/QuarterCarBraking-v0_1/QuarterCarBraking-v0.zip "
-    "--suite standard --out runs/eval_zoo":
-        "python -m train evaluate --policy "
-        "logs/ppo/QuarterCarBraking-v0_1/QuarterCarBraking-v0.zip --suite quick "
-        "--out runs/eval_zoo --no-plots",
-    "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs -f logs "
-    "--no-render":
-        "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs -f logs "
-        "--no-render -n 300",
-    "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_residual.yml "
-    "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt magic_formula "
-    "--seed 0 --timesteps 1500000 --out runs/ppo_residual":
-        "python -m train train --algo ppo --config "
-        f"{ROOT / 'train/hyperparams/experiments/ppo_residual.yml'} --models parameter_based "
-        "--seed 0 --timesteps 2000 --out runs/ppo_residual",
-    "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_residual.yml "
-    "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt --hold-out-surfaces "
-    "dry_cobblestone snow --seed 0 --timesteps 1500000 --out runs/ppo_residual_heldout":
-        "python -m train train --algo ppo --config "
-        f"{ROOT / 'train/hyperparams/experiments/ppo_residual.yml'} --models burckhardt "
-        "--hold-out-surfaces dry_cobblestone snow --seed 0 --timesteps 2000 "
-        "--out runs/ppo_residual_heldout",
-    "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_valve.yml "
-    "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt magic_formula "
-    "--seed 0 --timesteps 1500000 --out runs/ppo_valve":
-        "python -m train train --algo ppo --config "
-        f"{ROOT / 'train/hyperparams/experiments/ppo_valve.yml'} --models parameter_based "
-        "--seed 0 --timesteps 2000 --out runs/ppo_valve",
-    "python -m train evaluate --policy runs/ppo_valve/final_model.zip rule_based --suite "
-    "surfaces --action-mode valve --out runs/eval_valve":
-        "python -m train evaluate --policy runs/ppo_valve/final_model.zip rule_based --suite "
-        "quick --action-mode valve --out runs/eval_valve --no-plots",
-    "python -m train train --algo ppo --config train/hyperparams/experiments/"
-    "ppo_valve_residual.yml --seed 0 --timesteps 1500000 --out runs/ppo_valve_residual":
-        "python -m train train --algo ppo --config "
-        f"{ROOT / 'train/hyperparams/experiments/ppo_valve_residual.yml'} --models "
-        "parameter_based --seed 0 --timesteps 2000 --out runs/ppo_valve_residual",
-    "python -m train evaluate --policy pretrained:ppo_valve rule_based slip_tracking "
-    "peak_seeking --suite standard --action-mode valve --out runs/eval_ppo_valve":
-        "python -m train evaluate --policy pretrained:ppo_valve rule_based --suite quick "
-        "--action-mode valve --out runs/eval_ppo_valve --no-plots",
-    "python -m train train --algo recurrent_ppo --seed 0 --timesteps 1500000 "
-    "--out runs/recurrent_ppo":
-        "python -m train train --algo recurrent_ppo --models parameter_based --seed 0 "
-        "--timesteps 1000 --out runs/recurrent_ppo",
     # run as it stands, in a fresh interpreter, by tests/test_sweep.py (the embedded
     # sweep, its retried crash and its resume; a slow test): a minute or two, not twice
     "python -m train sweep --config train/sweeps/smoke.yml --out runs/sweep_smoke": None,
-    "python -m train demo --pretrained":
-        "python -m train demo --pretrained --suite quick --out runs/demo_pretrained",
-    "python -m train demo": "python -m train demo --timesteps 2000 --suite quick --out runs/demo",
 }
+SHORT_FORMS = {**NOT_RUN, **LANES[0], **LANES[1]}
 
 
 def documented_commands(text: str) -> list[str]:
@@ -188,16 +200,21 @@ def test_one_version_everywhere(tmp_path):
     assert changelog == citation == version
 
 
-def test_every_documented_command_runs_in_a_fresh_interpreter(tmp_path):
-    """The short form of every documented command, in the order of their dependencies
-    (the order of SHORT_FORMS), each in its own interpreter, in one scratch folder."""
+def run_lane(lane: dict, cwd: Path) -> list[str]:
+    """Run a lane's short forms in order, each in its own interpreter; their failures."""
     failures = []
-    for documented, short in SHORT_FORMS.items():
-        if short is None:
-            continue
-        done = run_fresh(command_line(short), tmp_path, 600)
+    for documented, short in lane.items():
+        done = run_fresh(command_line(short), cwd, 600)
         if done.returncode != 0:
             failures.append(f"{short!r} (for {documented!r}): {done.stderr[-2000:]}")
+    return failures
+
+
+def test_every_documented_command_runs_in_a_fresh_interpreter(tmp_path):
+    """The short form of every documented command, each in its own interpreter, in one
+    scratch folder: the two lanes at once, each in the order of its dependencies."""
+    with ThreadPoolExecutor(len(LANES)) as pool:
+        failures = sum(pool.map(run_lane, LANES, [tmp_path] * len(LANES)), [])
     assert not failures, "\n".join(failures)
     assert (tmp_path / "runs" / "ppo_s0" / "final_model.zip").is_file()
     assert (tmp_path / "runs" / "study" / "seeds.md").is_file()
