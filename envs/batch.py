@@ -111,15 +111,15 @@ class _Road:
 
 
 def _roads(configs: list[dict], model) -> tuple[list[_Road], list[int]]:
-    """The distinct configs of a batch as :class:`_Road` objects, and each car's road."""
-    distinct: list[dict] = []
-    car_road = []
+    """The configs of a batch as :class:`_Road` objects, one per distinct dict (equal
+    overrides share one, :func:`configs_of_cars`), and each car's road."""
+    index: dict[int, int] = {}  # id of a config dict -> its road
+    roads: list[_Road] = []
     for cfg in configs:
-        j = next((j for j, d in enumerate(distinct) if d is cfg or d == cfg), len(distinct))
-        if j == len(distinct):
-            distinct.append(cfg)
-        car_road.append(j)
-    return [_Road(cfg, model) for cfg in distinct], car_road
+        if id(cfg) not in index:
+            index[id(cfg)] = len(roads)
+            roads.append(_Road(cfg, model))
+    return roads, [index[id(cfg)] for cfg in configs]
 
 
 def _simulator(config: dict, n: int) -> Simulator:
