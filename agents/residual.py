@@ -63,6 +63,12 @@ def check_offset(offset: float) -> float:
                         "a number in [0, 0.5)")
 
 
+def check_penalty(penalty: float) -> float:
+    """``penalty`` (per period, at ``|u| = 1``) as a float >= 0, else ``ValueError``
+    naming the value."""
+    return check_number("residual_penalty", penalty, lambda x: x >= 0, "a number >= 0")
+
+
 def check_valve_steps(valve_steps) -> tuple[float, float] | None:
     """``valve_steps`` (a period's build and dump [psi], both > 0) as a float pair, or
     None; else ``ValueError`` naming the value."""
@@ -97,16 +103,20 @@ class SeekerResidual:
         target = (self.seeker.target - TARGET_CENTER) / TARGET_SPREAD
         return np.column_stack([target, climb]).astype(np.float32)
 
+    def residual(self, actions) -> np.ndarray:
+        """The residual ``u`` in [-1, 1] of the agent's ``actions``: clipped, or on the
+        valves the class minus one."""
+        u = np.asarray(actions, dtype=np.float64).reshape(-1)
+        if self.valve_steps is None:
+            return np.clip(u, -1.0, 1.0)
+        check_valves(u[:, None])
+        return u - VALVE_HOLD
+
     def __call__(self, obs: np.ndarray, actions) -> np.ndarray:
         """The env's actions: the targets nudged by ``rate*dt*u``, then the PI to the
         target plus ``offset*u``, as pressure actions or, on the valves, valve actions."""
         rows = np.asarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
-        u = np.asarray(actions, dtype=np.float64).reshape(-1)
-        if self.valve_steps is None:
-            u = np.clip(u, -1.0, 1.0)
-        else:
-            check_valves(u[:, None])
-            u = u - VALVE_HOLD
+        u = self.residual(actions)
         pressure = self.seeker.track(rows, self.rate * self.dt * u, self.offset * u)
         if self.valve_steps is None:
             return box_action(pressure, self.p_max)
@@ -115,11 +125,16 @@ class SeekerResidual:
 
 class ResidualVecEnv(PressureRateVecEnv):
     """An SB3 ``VecEnv`` of braking cars taking residual actions (module doc). A finished
-    episode's ``terminal_observation`` carries the seeker's inputs of the period before."""
+    episode's ``terminal_observation`` carries the seeker's inputs of the period before.
+    The reward is the env's minus ``penalty*u^2`` (a training term that keeps the agent at
+    the seeker, ``u = 0``, where leaving it gains less)."""
 
-    def __init__(self, venv, residual: SeekerResidual, obs_scale=None, history: int = 1):
+    def __init__(self, venv, residual: SeekerResidual, obs_scale=None, history: int = 1,
+                 penalty: float = 0.0):
         super().__init__(venv, 1.0, obs_scale, history)  # the seeker, not a rate, sets Pb
         self.residual = residual
+        self.penalty = check_penalty(penalty)
+        self._cost = np.zeros(self.num_envs, dtype=np.float32)  # penalty*u^2 of the step
         low, high = self.observation_space.low, self.observation_space.high
         extra = np.array([3.0, 1.0], dtype=np.float32)  # |seeker_target| <= 2.5, |climb| <= 1
         self.observation_space = type(self.observation_space)(
@@ -137,12 +152,16 @@ class ResidualVecEnv(PressureRateVecEnv):
     def step_wait(self):
         before = self._inputs
         stacked, rewards, dones, infos = super().step_wait()
+        if self.penalty:
+            rewards = rewards - self._cost
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = np.concatenate(
                 [infos[i]["terminal_observation"], before[i]])
         return self._with_inputs(stacked, self._starts), rewards, dones, infos
 
     def env_action(self, obs, actions, starts):
+        if self.penalty:
+            self._cost = (self.penalty * self.residual.residual(actions) ** 2).astype(np.float32)
         return self.residual(obs, actions)
 
 
@@ -178,10 +197,12 @@ class ResidualInterface:
     history: int = 1
     offset: float = 0.0
     valve_steps: tuple[float, float] | None = None
+    penalty: float = 0.0  # training only (ResidualVecEnv); the policy ignores it
 
     def __post_init__(self) -> None:
         check_rate(self.rate)
         check_offset(self.offset)
+        check_penalty(self.penalty)
         object.__setattr__(self, "valve_steps", check_valve_steps(self.valve_steps))
 
     def _residual(self) -> SeekerResidual:
@@ -190,7 +211,8 @@ class ResidualInterface:
 
     def wrap(self, venv) -> ResidualVecEnv:
         """The training VecEnv: ``venv`` taking residual actions."""
-        return ResidualVecEnv(venv, self._residual(), self.obs_scale, self.history)
+        return ResidualVecEnv(venv, self._residual(), self.obs_scale, self.history,
+                              self.penalty)
 
     def policy(self, model) -> ResidualPolicy:
         """``model`` as a policy of the plain env."""
@@ -201,4 +223,5 @@ class ResidualInterface:
         return {"residual_rate": self.rate, "residual_offset": self.offset, "p_max": self.p_max,
                 "control_dt": self.control_dt, "lock_slip": self.lock_slip,
                 "obs_scale": scale, "history": self.history,
-                "valve_steps": None if self.valve_steps is None else list(self.valve_steps)}
+                "valve_steps": None if self.valve_steps is None else list(self.valve_steps),
+                "residual_penalty": self.penalty}

@@ -13,6 +13,7 @@ from agents.interfaces import interface_from_dict
 from agents.residual import INPUTS, ResidualInterface, SeekerResidual
 from agents.sb3_vec_env import make_sb3_vec_env
 from envs.actions import valve_steps
+from train.train import rate_interface
 
 ENV_ID = "QuarterCarBraking-v0"
 P_MAX, DT, LOCK = 8000.0, 0.005, 0.5
@@ -95,6 +96,35 @@ def test_training_wrapper_equals_the_plain_adapter_driven_by_the_same_map():
     assert finished >= 3
 
 
+def test_a_penalty_takes_penalty_times_u_squared_off_each_reward():
+    """With ``penalty`` the training wrapper's rewards are the plain wrapper's minus
+    ``penalty*u^2`` of the step's clipped residual, on the same cars (autoresets included);
+    the cars brake the same."""
+    n, steps, penalty = 3, 500, 2.0e-3
+    config = {"friction_model": "parameter_based", "theta": 1.0, "v0": (4.0, 7.0)}
+    plain = _interface().wrap(make_sb3_vec_env(n, seed=0, **config))
+    interface = ResidualInterface(2.0, P_MAX, DT, LOCK, penalty=penalty)
+    penalised = interface.wrap(make_sb3_vec_env(n, seed=0, **config))
+    np.testing.assert_array_equal(plain.reset(), penalised.reset())
+    actions = np.random.default_rng(4).uniform(-1.5, 1.5, (steps, n, 1)).astype(np.float32)
+    finished = 0
+    for a in actions:
+        seen, rewards, dones, _ = plain.step(a)
+        seen_p, rewards_p, dones_p, _ = penalised.step(a)
+        np.testing.assert_array_equal(seen, seen_p)
+        np.testing.assert_array_equal(dones, dones_p)
+        u = np.clip(a[:, 0].astype(np.float64), -1.0, 1.0)
+        np.testing.assert_allclose(rewards - rewards_p, penalty * u**2, rtol=1e-5, atol=1e-9)
+        finished += int(dones.sum())
+    assert finished >= 3
+
+
+@pytest.mark.parametrize("penalty", [-1e-5, float("nan"), float("inf"), "0.1"])
+def test_a_bad_penalty_is_refused_naming_it(penalty):
+    with pytest.raises(ValueError, match=r"residual_penalty must be a number >= 0, got"):
+        ResidualInterface(1.0, P_MAX, DT, LOCK, penalty=penalty)
+
+
 def test_an_offset_moves_the_tracked_target_at_once_and_is_not_kept():
     """With ``offset`` the PI tracks ``clip(target + offset*u)`` plus the dither, while
     the kept target moves by ``rate*dt*u`` only (warm-up: no climb)."""
@@ -111,11 +141,14 @@ def test_an_offset_moves_the_tracked_target_at_once_and_is_not_kept():
 
 
 def test_interface_round_trip():
-    interface = ResidualInterface(1.5, 7000.0, 0.005, 0.45, None, 3, offset=0.05)
+    interface = ResidualInterface(1.5, 7000.0, 0.005, 0.45, None, 3, offset=0.05,
+                                  penalty=1e-4)
     assert interface_from_dict(interface.to_dict()) == interface
     saved = interface.to_dict()
-    saved.pop("residual_offset")  # a dict without the key: no offset
+    saved.pop("residual_offset")  # a dict without the keys: no offset, no penalty
+    saved.pop("residual_penalty")
     assert interface_from_dict(saved).offset == 0.0
+    assert interface_from_dict(saved).penalty == 0.0
 
 
 @pytest.mark.parametrize("rate", [0.0, -1.0, float("nan"), float("inf"), True, "2"])
@@ -199,3 +232,10 @@ def test_valve_interface_round_trip():
     interface = ResidualInterface(0.1, P_MAX, DT, LOCK, None, 3, 0.05, (75.0, 150.0))
     assert interface_from_dict(interface.to_dict()) == interface
     assert interface_from_dict(_interface().to_dict()).valve_steps is None
+
+
+@pytest.mark.parametrize("key", ["residual_offset", "residual_penalty"])
+def test_the_residual_keys_need_residual_actions(key):
+    params = {"max_pressure_step": 0.05, key: 0.01}
+    with pytest.raises(ValueError, match=f"{key} needs residual_rate"):
+        rate_interface(params, [{"friction_model": "parameter_based"}], 2, 0)

@@ -240,7 +240,8 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     """Pop the agent-interface entries of the hyperparameters (one of ``INTERFACE_KEYS``:
     ``max_pressure_step`` for rate actions, ``slip_target: [low, high]`` for slip-target
     actions, :mod:`agents.slip_target`, ``residual_rate`` for residual actions on
-    ``peak_seeking``, :mod:`agents.residual`, with its ``residual_offset``; and
+    ``peak_seeking``, :mod:`agents.residual`, with its ``residual_offset`` and
+    ``residual_penalty``; and
     ``scale_observations``, ``obs_history``; None is absent) and build the interface. In
     the env's ``action_mode="valve"`` the valves pass through, seen through the scaling
     and history (:class:`agents.valve.ValveInterface`), or residual actions are discrete
@@ -248,8 +249,10 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     interface it was trained with (``saved``), its scaling included."""
     given = {k: v for k in INTERFACE_KEYS if (v := params.pop(k, None)) is not None}
     offset = params.pop("residual_offset", None) or 0.0
-    if offset and "residual_rate" not in given:
-        raise ValueError("residual_offset needs residual_rate (residual actions)")
+    penalty = params.pop("residual_penalty", None) or 0.0
+    for key, value in (("residual_offset", offset), ("residual_penalty", penalty)):
+        if value and "residual_rate" not in given:
+            raise ValueError(f"{key} needs residual_rate (residual actions)")
     scale_obs = bool(params.pop("scale_observations", False))
     history = params.pop("obs_history", 1)
     config = resolve_config(groups[0])
@@ -279,7 +282,7 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     if "residual_rate" in given:
         return ResidualInterface(given["residual_rate"], config["p_max"], config["control_dt"],
                                  config["lock_slip"], scale, history, offset,
-                                 valve_steps(config) if valve else None)
+                                 valve_steps(config) if valve else None, penalty)
     return RateInterface(given["max_pressure_step"], scale, history)
 
 
