@@ -171,15 +171,9 @@ def end_of_period(envs: list[BrakingVecEnv], cars_of: list[tuple], elapsed: np.n
     cars' step counts, of which each env's ``_elapsed`` is a view. The envs share
     ``max_episode_steps`` and ``full_info``."""
     batches = [env._batch for env in envs]
-    if len(batches) == 1:
-        batch = batches[0]
-        terminated = batch.info_values[I_V] <= batch.sim.v_stop
-        obs = batch.observations()
-        rewards = batch.reward.astype(np.float32)
-    else:
-        terminated = np.concatenate([b.info_values[I_V] <= b.sim.v_stop for b in batches])
-        obs = np.concatenate([b.observation_values for b in batches])
-        rewards = np.concatenate([b.reward for b in batches]).astype(np.float32)
+    terminated = np.concatenate([b.info_values[I_V] <= b.sim.v_stop for b in batches])
+    obs = np.concatenate([b.observation_values for b in batches])
+    rewards = np.concatenate([b.reward for b in batches]).astype(np.float32)
     elapsed += 1
     first = envs[0]
     dones = terminated
