@@ -89,10 +89,6 @@ class SurfaceProfile:
     def names(self) -> tuple[str, ...]:
         return tuple(name for _, name in self.pieces)
 
-    def index_at(self, distance: float) -> int:
-        """Index of the piece that contains ``distance`` [m]."""
-        return max(int(np.searchsorted(self.starts, distance, side="right")) - 1, 0)
-
 
 def parse_theta(value, key: str = "theta"):
     """A float, a ``(low, high)`` range (tuple of 2 numbers), or a :class:`RoadProfile`
