@@ -8,9 +8,15 @@ and two inputs of the seeker,
     seeker_target  (target - 0.2) / 0.1    the slip target before the dither,
     seeker_climb   clip(b / scale, -1, 1)  the normalised slope it climbs,
 
-and its action ``u`` in [-1, 1] moves the target on top of the seeker's own step::
+and its action ``u`` in [-1, 1] moves the target on top of the seeker's own step, by a
+nudge and by scaling that step::
 
-    target += gain*dt*climb + rate*dt*u,   within [s_min, s_max = lock_slip - slip_margin]
+    target += gain*dt*climb*G**u + rate*dt*u,   within [s_min, s_max = lock_slip - slip_margin]
+
+(``G``: ``residual_gain``, 1 by default: no scaling; ``rate``: ``residual_rate``, 0 when
+only ``G`` is given). The scaling only speeds up or slows down the seeker along its own
+slope estimate: where that estimate is 0 (in the warm-up, or at a flat peak) it does
+nothing, so an agent with ``rate`` 0 cannot lead the target against the evidence.
 
 then the seeker's PI brakes to ``clip(target + offset*u, s_min, s_max)`` plus the
 dither (``offset`` 0 by default: the nudge alone). ``u = 0`` is ``peak_seeking`` itself,
@@ -30,7 +36,7 @@ pressure goes to the valves through the env's pressure-to-valve map
 (:func:`envs.actions.valve_action`, with a period's build and dump ``valve_steps``
 [psi]). ``a = 1`` is ``peak_seeking`` in the valve mode to the bit.
 
-The interface, ``rate``, ``offset``, ``p_max``, ``control_dt``, ``lock_slip`` and
+The interface, ``rate``, ``G``, ``offset``, ``p_max``, ``control_dt``, ``lock_slip`` and
 ``valve_steps`` included, is saved with the model.
 """
 
@@ -52,9 +58,21 @@ TARGET_CENTER, TARGET_SPREAD = 0.2, 0.1  # [-] the seeker_target input's affine 
 INPUTS = ("seeker_target", "seeker_climb")  # what the agent sees besides the observation
 
 
-def check_rate(rate: float) -> float:
-    """``rate`` [1/s] as a float > 0, else ``ValueError`` naming the value."""
-    return check_number("residual_rate", rate, lambda x: x > 0, "a number > 0 [1/s]")
+def check_rate(rate: float, gain: float = 1.0) -> float:
+    """``rate`` [1/s] as a float > 0 (>= 0 with a ``gain`` > 1), else ``ValueError`` naming
+    the value."""
+    if gain > 1.0:
+        return check_number("residual_rate", rate, lambda x: x >= 0,
+                            "a number >= 0 [1/s] with residual_gain")
+    return check_number("residual_rate", rate, lambda x: x > 0,
+                        "a number > 0 [1/s] (or >= 0 with residual_gain > 1)")
+
+
+def check_gain(gain: float) -> float:
+    """``gain`` (the climb's scale at ``u = 1``) as a float >= 1, else ``ValueError``
+    naming the value."""
+    return check_number("residual_gain", gain, lambda x: 1 <= x <= 100,
+                        "a number in [1, 100] (1: no scaling)")
 
 
 def check_offset(offset: float) -> float:
@@ -85,8 +103,9 @@ class SeekerResidual:
     valves when ``valve_steps`` (build, dump [psi per period]) is given."""
 
     def __init__(self, rate: float, p_max: float, control_dt: float, lock_slip: float,
-                 offset: float = 0.0, valve_steps=None) -> None:
-        self.rate = check_rate(rate)
+                 offset: float = 0.0, valve_steps=None, gain: float = 1.0) -> None:
+        self.gain = check_gain(gain)
+        self.rate = check_rate(rate, self.gain)
         self.offset = check_offset(offset)
         self.valve_steps = check_valve_steps(valve_steps)
         self.p_max = float(p_max)
@@ -113,11 +132,16 @@ class SeekerResidual:
         return u - VALVE_HOLD
 
     def __call__(self, obs: np.ndarray, actions) -> np.ndarray:
-        """The env's actions: the targets nudged by ``rate*dt*u``, then the PI to the
-        target plus ``offset*u``, as pressure actions or, on the valves, valve actions."""
+        """The env's actions: the targets moved by ``rate*dt*u`` and the seeker's step
+        scaled by ``G**u``, then the PI to the target plus ``offset*u``, as pressure
+        actions or, on the valves, valve actions."""
         rows = np.asarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
         u = self.residual(actions)
-        pressure = self.seeker.track(rows, self.rate * self.dt * u, self.offset * u)
+        nudge = self.rate * self.dt * u
+        if self.gain != 1.0:
+            seeker = self.seeker
+            nudge += seeker.gain * seeker.dt * seeker.climb * (self.gain ** u - 1.0)
+        pressure = self.seeker.track(rows, nudge, self.offset * u)
         if self.valve_steps is None:
             return box_action(pressure, self.p_max)
         return valve_action(pressure, rows[:, OBS_PRESSURE] * self.p_max, *self.valve_steps)
@@ -198,16 +222,17 @@ class ResidualInterface:
     offset: float = 0.0
     valve_steps: tuple[float, float] | None = None
     penalty: float = 0.0  # training only (ResidualVecEnv); the policy ignores it
+    gain: float = 1.0  # G of the module doc: the seeker's step scaled by G**u
 
     def __post_init__(self) -> None:
-        check_rate(self.rate)
+        check_rate(self.rate, check_gain(self.gain))
         check_offset(self.offset)
         check_penalty(self.penalty)
         object.__setattr__(self, "valve_steps", check_valve_steps(self.valve_steps))
 
     def _residual(self) -> SeekerResidual:
         return SeekerResidual(self.rate, self.p_max, self.control_dt, self.lock_slip,
-                              self.offset, self.valve_steps)
+                              self.offset, self.valve_steps, self.gain)
 
     def wrap(self, venv) -> ResidualVecEnv:
         """The training VecEnv: ``venv`` taking residual actions."""
@@ -224,4 +249,4 @@ class ResidualInterface:
                 "control_dt": self.control_dt, "lock_slip": self.lock_slip,
                 "obs_scale": scale, "history": self.history,
                 "valve_steps": None if self.valve_steps is None else list(self.valve_steps),
-                "residual_penalty": self.penalty}
+                "residual_penalty": self.penalty, "residual_gain": self.gain}

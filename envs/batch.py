@@ -223,12 +223,12 @@ class BrakingBatch:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        del state["_step"]  # a compiled closure: rebuilt on unpickling
+        del state["_step"], state["_call"]  # compiled: rebuilt on unpickling
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._step = self._entry()
+        self._step, self._call = self._entry(), None
 
     def _entry(self):
         return readout.episode_entry(type(self.sim.model), threaded=self._threaded)
@@ -253,6 +253,7 @@ class BrakingBatch:
         if rebuild:
             self.sim = _simulator(config, self.n)
             self._step = self._entry()
+        self._call = None  # the arguments' types may change: _run finds the overload again
         self.car_configs = configs
         self.config = config
         self.action_mode = mode_id(config["action_mode"])
@@ -369,13 +370,22 @@ class BrakingBatch:
         )
 
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
+        """One compiled call (:func:`readout.episode_entry`). After the first, it goes to
+        the compiled overload directly (:func:`readout.compiled_overload`): the batch owns
+        every argument, float64 C-contiguous arrays whose types do not change between
+        configurations (``actions`` and ``noise`` of shape (n, 1) and (n, n_sub) included)."""
         sim = self.sim
-        self._step(
+        args = (
             sim._fp, sim._veh, self._oc, sim.plant, sim.obs, self._cmd, sim.theta,
             sim.surface_params, noise, self._settings, self._st, self._ob, actions, self._rc,
             self.v0, self.d_ref, self._prev, self.info_values, self.observation_values,
             self._bounds, self._theta_pieces, self._surface_pieces,
         )
+        if self._call is None:
+            self._step(*args)
+            self._call = readout.compiled_overload(self._step, args)
+        else:
+            self._call(*args)
 
     # -- read-outs ---------------------------------------------------------------
     @property

@@ -184,6 +184,14 @@ def chunk_bounds(n: int, chunks: int) -> np.ndarray:
 _ENTRIES: dict[tuple, object] = {}
 
 
+def compiled_overload(dispatcher, args: tuple):
+    """The compiled function of numba ``dispatcher`` for the types of ``args`` (compiled
+    already), callable from Python without the dispatcher's type resolution of every
+    argument on every call (22 of them for :func:`episode_entry`). Only for arguments of
+    those same types (dtype, dimensions, layout): the overload does not check them."""
+    return dispatcher.overloads[tuple(nb.typeof(a) for a in args)].entry_point
+
+
 def episode_entry(model_cls, threaded: bool = False):
     """The compiled control period of an episode batch for one friction model class::
 

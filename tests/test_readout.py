@@ -57,3 +57,36 @@ def test_reward_observation_and_info_match_numpy_formulas():
         locked_seen |= bool(np.any(info["locked"]))
         assert batch.info(3)["reward_terms"]["energy"] == terms["energy"][3]
     assert locked_seen
+
+
+def _stepped(batch, periods, seed):
+    """The batch's info values after ``periods`` periods of random actions."""
+    rng = np.random.default_rng(seed)
+    for i in range(batch.n):
+        batch.reset_car(i, np.random.default_rng(i))
+    for _ in range(periods):
+        batch.step(rng.uniform(-1.0, 1.0, (batch.n, 1)))
+    return batch.info_values.copy()
+
+
+def test_direct_overload_call_equals_the_dispatcher_and_follows_a_rebuild():
+    """After its first period a batch calls the compiled overload directly
+    (envs.readout.compiled_overload); a physics change rebuilds the simulator and the
+    batch finds the overload of the new arguments again."""
+    noisy = resolve_config({"omega_noise": 0.03, "theta": (1.0, 3.0)})
+    batch = BrakingBatch(noisy, 4)
+    direct = _stepped(batch, 300, 0)
+    assert batch._call is not None
+
+    reference = BrakingBatch(noisy, 4)
+    reference._run = lambda actions, noise, b=reference: b._step(  # the dispatcher each time
+        b.sim._fp, b.sim._veh, b._oc, b.sim.plant, b.sim.obs, b._cmd, b.sim.theta,
+        b.sim.surface_params, noise, b._settings, b._st, b._ob, actions, b._rc, b.v0,
+        b.d_ref, b._prev, b.info_values, b.observation_values, b._bounds, b._theta_pieces,
+        b._surface_pieces)
+    np.testing.assert_array_equal(direct, _stepped(reference, 300, 0))
+
+    other = resolve_config({"friction_model": "burckhardt", "surface": "snow"})
+    batch.reconfigure(other)
+    assert batch._call is None
+    np.testing.assert_array_equal(_stepped(batch, 300, 1), _stepped(BrakingBatch(other, 4), 300, 1))

@@ -1,6 +1,7 @@
 """Residual actions on peak_seeking (agents/residual.py): ``u = 0`` is the seeker to the
-bit, a nudge moves the target by ``rate*dt*u`` per period, the training wrapper equals the
-plain adapter driven by the same map, the interface's save and reload, and bad input."""
+bit, a nudge moves the target by ``rate*dt*u`` per period, a gain scales the seeker's own
+step by ``G**u``, the training wrapper equals the plain adapter driven by the same map, the
+interface's save and reload, and bad input."""
 
 import gymnasium as gym
 import numpy as np
@@ -45,6 +46,34 @@ def test_action_zero_brakes_exactly_as_peak_seeking_twice_in_a_row(road):
     assert stopping_distance(policy, env) == seeker  # the seeker's memory is cleared
     assert stopping_distance(_interface().policy(_Constant(-1.0)), env) != pytest.approx(
         seeker, rel=1e-3)
+    gain = ResidualInterface(0.0, P_MAX, DT, LOCK, None, 3, gain=4.0)
+    assert stopping_distance(gain.policy(_Constant(0.0)), env) == seeker
+    assert stopping_distance(gain.policy(_Constant(1.0)), env) != pytest.approx(seeker, rel=1e-4)
+
+
+def test_a_gain_scales_the_seekers_own_step_by_g_to_the_u():
+    """With ``rate`` 0 and ``G`` 4 each period moves the target by ``gain*dt*climb*4**u``
+    (the seeker's gain 0.5 /s, dt 5 ms), clipped to ``[s_min, s_max]``: nothing in the
+    warm-up, where the climb is 0, and the seeker's own step at ``u = 0``."""
+    env = gym.make(ENV_ID, friction_model="lugre_dynamic", theta=2.5, v0=25.0)
+    residual = SeekerResidual(0.0, P_MAX, DT, LOCK, gain=4.0)
+    seeker = residual.seeker
+    u = np.array([[1.0], [-1.0], [0.0], [0.5]])
+    obs, _ = env.reset(seed=0)
+    starts, moved = np.ones(4, dtype=bool), 0
+    for _ in range(400):
+        rows = np.tile(obs, (4, 1))
+        climb = residual.inputs(rows, starts)[:, 1].astype(np.float64)
+        np.testing.assert_array_equal(climb, seeker.climb.astype(np.float32))
+        before = seeker.target.copy()
+        action = residual(rows, u)
+        expected = np.clip(before + 0.5 * DT * seeker.climb * 4.0 ** u[:, 0], seeker.s_min,
+                           seeker.s_max)
+        np.testing.assert_allclose(seeker.target, expected, rtol=0, atol=1e-15)
+        moved += int(np.any(seeker.climb != 0))
+        starts[:] = False
+        obs, *_ = env.step(action[0])  # the car follows row 0's target (u = 1)
+    assert moved > 300  # past the warm-up of 60 periods the seeker climbs
 
 
 def test_a_nudge_moves_the_target_by_rate_dt_u_per_period_in_the_warm_up():
@@ -142,19 +171,43 @@ def test_an_offset_moves_the_tracked_target_at_once_and_is_not_kept():
 
 def test_interface_round_trip():
     interface = ResidualInterface(1.5, 7000.0, 0.005, 0.45, None, 3, offset=0.05,
-                                  penalty=1e-4)
+                                  penalty=1e-4, gain=3.0)
     assert interface_from_dict(interface.to_dict()) == interface
     saved = interface.to_dict()
-    saved.pop("residual_offset")  # a dict without the keys: no offset, no penalty
-    saved.pop("residual_penalty")
+    for key in ("residual_offset", "residual_penalty", "residual_gain"):
+        saved.pop(key)  # a dict without the keys: no offset, no penalty, no gain
     assert interface_from_dict(saved).offset == 0.0
     assert interface_from_dict(saved).penalty == 0.0
+    assert interface_from_dict(saved).gain == 1.0
 
 
 @pytest.mark.parametrize("rate", [0.0, -1.0, float("nan"), float("inf"), True, "2"])
 def test_a_bad_rate_is_refused_naming_it(rate):
-    with pytest.raises(ValueError, match=r"residual_rate must be a number > 0 \[1/s\], got"):
+    with pytest.raises(ValueError, match=r"residual_rate must be a number > 0 \[1/s\] \(or >= 0 "
+                       r"with residual_gain > 1\), got"):
         ResidualInterface(rate, P_MAX, DT, LOCK)
+
+
+@pytest.mark.parametrize("gain", [0.5, 101.0, float("nan"), True, "4"])
+def test_a_bad_gain_is_refused_naming_it(gain):
+    with pytest.raises(ValueError, match=r"residual_gain must be a number in \[1, 100\]"):
+        ResidualInterface(0.1, P_MAX, DT, LOCK, gain=gain)
+    with pytest.raises(ValueError, match=r"residual_rate must be a number >= 0 \[1/s\] with "
+                       r"residual_gain, got -0.1"):
+        ResidualInterface(-0.1, P_MAX, DT, LOCK, gain=4.0)
+
+
+@pytest.mark.parametrize("keys, rate, gain", [
+    ({"residual_gain": 4.0}, 0.0, 4.0),
+    ({"residual_gain": 4.0, "residual_rate": 0.1}, 0.1, 4.0),
+    ({"residual_rate": 0.1}, 0.1, 1.0),
+])
+def test_the_yaml_keys_of_residual_actions(keys, rate, gain):
+    interface = rate_interface(dict(keys), [{"friction_model": "parameter_based"}], 2, 0)
+    assert (interface.rate, interface.gain) == (rate, gain)
+    with pytest.raises(ValueError, match="exclude each other"):
+        rate_interface({**keys, "max_pressure_step": 0.05},
+                       [{"friction_model": "parameter_based"}], 2, 0)
 
 
 @pytest.mark.parametrize("offset", [-0.1, 0.5, float("nan"), False])
@@ -239,3 +292,15 @@ def test_the_residual_keys_need_residual_actions(key):
     params = {"max_pressure_step": 0.05, key: 0.01}
     with pytest.raises(ValueError, match=f"{key} needs residual_rate"):
         rate_interface(params, [{"friction_model": "parameter_based"}], 2, 0)
+
+
+def test_the_gain_setup_yaml_builds_a_gain_interface():
+    """``experiments/ppo_seeker_gain.yml``: the seeker's step scaled by ``4**u``, no
+    nudge nor offset, scaled observations with their history."""
+    from train.train import HYPERPARAMS_DIR, load_hyperparams
+
+    params = load_hyperparams("ppo", HYPERPARAMS_DIR / "experiments" / "ppo_seeker_gain.yml")
+    interface = rate_interface(params, [{"friction_model": "parameter_based"}], 2, 0)
+    assert (interface.rate, interface.gain, interface.offset) == (0.0, 4.0, 0.0)
+    assert interface.history == 3 and interface.obs_scale is not None
+    assert "residual_gain" not in params  # popped: SB3 never sees it

@@ -232,32 +232,35 @@ def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
     return ObservationScale.measure(np.stack(seen))
 
 
-INTERFACE_KEYS = ("max_pressure_step", "slip_target", "residual_rate")  # one at most
+INTERFACE_KEYS = ("max_pressure_step", "slip_target", "residual_rate", "residual_gain")
+RESIDUAL_KEYS = ("residual_rate", "residual_gain")  # either or both: residual actions
 
 
 def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
                    saved=None):
     """Pop the agent-interface entries of the hyperparameters (one of ``INTERFACE_KEYS``:
     ``max_pressure_step`` for rate actions, ``slip_target: [low, high]`` for slip-target
-    actions, :mod:`agents.slip_target`, ``residual_rate`` for residual actions on
-    ``peak_seeking``, :mod:`agents.residual`, with its ``residual_offset`` and
-    ``residual_penalty``; and
+    actions, :mod:`agents.slip_target`, ``residual_rate`` and/or ``residual_gain`` for
+    residual actions on ``peak_seeking``, :mod:`agents.residual`, with their
+    ``residual_offset`` and ``residual_penalty``; and
     ``scale_observations``, ``obs_history``; None is absent) and build the interface. In
     the env's ``action_mode="valve"`` the valves pass through, seen through the scaling
     and history (:class:`agents.valve.ValveInterface`), or residual actions are discrete
     and reach the valves through the env's valve map. A resumed model keeps the
     interface it was trained with (``saved``), its scaling included."""
     given = {k: v for k in INTERFACE_KEYS if (v := params.pop(k, None)) is not None}
+    residual = any(k in given for k in RESIDUAL_KEYS)
     offset = params.pop("residual_offset", None) or 0.0
     penalty = params.pop("residual_penalty", None) or 0.0
     for key, value in (("residual_offset", offset), ("residual_penalty", penalty)):
-        if value and "residual_rate" not in given:
-            raise ValueError(f"{key} needs residual_rate (residual actions)")
+        if value and not residual:
+            raise ValueError(f"{key} needs residual_rate or residual_gain (residual actions)")
+    kinds = {"residual" if k in RESIDUAL_KEYS else k for k in given}
     scale_obs = bool(params.pop("scale_observations", False))
     history = params.pop("obs_history", 1)
     config = resolve_config(groups[0])
     valve = config["action_mode"] == "valve"
-    if len(given) > 1 or (valve and given and "residual_rate" not in given):
+    if len(kinds) > 1 or (valve and given and not residual):
         keys = [*given, "action_mode=valve"] if valve else list(given)
         raise ValueError(f"{' and '.join(keys)} exclude each other: the agent's action is "
                          "one of a pressure rate, a slip target, a residual or a valve "
@@ -279,10 +282,11 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
             raise ValueError(f"slip_target must be [low, high], got {slip_target!r}")
         return SlipTargetInterface(*slip_target, config["p_max"], config["control_dt"],
                                    scale, history)
-    if "residual_rate" in given:
-        return ResidualInterface(given["residual_rate"], config["p_max"], config["control_dt"],
-                                 config["lock_slip"], scale, history, offset,
-                                 valve_steps(config) if valve else None, penalty)
+    if residual:
+        return ResidualInterface(given.get("residual_rate", 0.0), config["p_max"],
+                                 config["control_dt"], config["lock_slip"], scale, history,
+                                 offset, valve_steps(config) if valve else None, penalty,
+                                 given.get("residual_gain", 1.0))
     return RateInterface(given["max_pressure_step"], scale, history)
 
 
@@ -397,7 +401,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     if warm is not None and (not isinstance(interface, RateInterface | ResidualInterface)
                              or algo != "ppo"):
         raise ValueError("warm_start needs PPO with rate actions (max_pressure_step) or "
-                         "residual actions (residual_rate)")
+                         "residual actions (residual_rate, residual_gain)")
     prepare_out(out, resume, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     (out / "run.json").write_text(json.dumps({

@@ -77,6 +77,9 @@ def _expert(controller: str, groups_env, env, interface):
     if not isinstance(interface, ResidualInterface) or controller not in RESIDUAL_EXPERTS:
         raise ValueError(f"warm_start: the expert of residual actions is one of "
                          f"{list(RESIDUAL_EXPERTS)}, got {controller!r}")
+    if controller == "peak_tracking_oracle" and interface.rate == 0:
+        raise ValueError("warm_start on peak_tracking_oracle needs residual_rate > 0: the "
+                         "oracle's target is reached by the nudge rate*dt*u")
     seeker = env.residual.seeker
     step = interface.rate * interface.control_dt
     oracles = [PeakTrackingOracle(g) for g in groups_env.groups]
