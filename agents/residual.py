@@ -69,8 +69,8 @@ def check_rate(rate: float, gain: float = 1.0) -> float:
 
 
 def check_gain(gain: float) -> float:
-    """``gain`` (the climb's scale at ``u = 1``) as a float >= 1, else ``ValueError``
-    naming the value."""
+    """``gain`` (the climb's scale at ``u = 1``) as a float in [1, 100], else
+    ``ValueError`` naming the value."""
     return check_number("residual_gain", gain, lambda x: 1 <= x <= 100,
                         "a number in [1, 100] (1: no scaling)")
 

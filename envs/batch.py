@@ -372,8 +372,9 @@ class BrakingBatch:
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
         """One compiled call (:func:`readout.episode_entry`). After the first, it goes to
         the compiled overload directly (:func:`readout.compiled_overload`): the batch owns
-        every argument, float64 C-contiguous arrays whose types do not change between
-        configurations (``actions`` and ``noise`` of shape (n, 1) and (n, n_sub) included)."""
+        every argument (C-contiguous arrays, and tuples of them, for ``actions`` and
+        ``noise`` too), and their types change only where :meth:`_adopt` rebuilds them,
+        which finds the overload again."""
         sim = self.sim
         args = (
             sim._fp, sim._veh, self._oc, sim.plant, sim.obs, self._cmd, sim.theta,
