@@ -369,19 +369,23 @@ class BrakingBatch:
             _info_dict(values)
         )
 
+    def _args(self, actions: np.ndarray, noise: np.ndarray) -> tuple:
+        """The arguments of the compiled period call (:func:`readout.episode_entry`)."""
+        sim = self.sim
+        return (
+            sim._fp, sim._veh, self._oc, sim.plant, sim.obs, self._cmd, sim.theta,
+            sim.surface_params, noise, self._settings, self._st, self._ob, actions, self._rc,
+            self.v0, self.d_ref, self._prev, self.info_values, self.observation_values,
+            self._bounds, self._theta_pieces, self._surface_pieces,
+        )
+
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
         """One compiled call (:func:`readout.episode_entry`). After the first, it goes to
         the compiled overload directly (:func:`readout.compiled_overload`): the batch owns
         every argument (C-contiguous arrays, and tuples of them, for ``actions`` and
         ``noise`` too), and their types change only where :meth:`_adopt` rebuilds them,
         which finds the overload again."""
-        sim = self.sim
-        args = (
-            sim._fp, sim._veh, self._oc, sim.plant, sim.obs, self._cmd, sim.theta,
-            sim.surface_params, noise, self._settings, self._st, self._ob, actions, self._rc,
-            self.v0, self.d_ref, self._prev, self.info_values, self.observation_values,
-            self._bounds, self._theta_pieces, self._surface_pieces,
-        )
+        args = self._args(actions, noise)
         if self._call is None:
             self._step(*args)
             self._call = readout.compiled_overload(self._step, args)

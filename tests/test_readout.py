@@ -80,10 +80,7 @@ def test_direct_overload_call_equals_the_dispatcher_and_follows_a_rebuild():
 
     reference = BrakingBatch(noisy, 4)
     reference._run = lambda actions, noise, b=reference: b._step(  # the dispatcher each time
-        b.sim._fp, b.sim._veh, b._oc, b.sim.plant, b.sim.obs, b._cmd, b.sim.theta,
-        b.sim.surface_params, noise, b._settings, b._st, b._ob, actions, b._rc, b.v0,
-        b.d_ref, b._prev, b.info_values, b.observation_values, b._bounds, b._theta_pieces,
-        b._surface_pieces)
+        *b._args(actions, noise))
     np.testing.assert_array_equal(direct, _stepped(reference, 300, 0))
 
     other = resolve_config({"friction_model": "burckhardt", "surface": "snow"})

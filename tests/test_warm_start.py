@@ -78,3 +78,13 @@ def test_a_bad_smoothing_is_refused_naming_it(smoothing):
     model = PPO("MlpPolicy", interface.wrap(env), device="cpu")
     with pytest.raises(ValueError, match=r"warm_start smoothing must be a number in \[0, 1\), got"):
         warm_start(model, env, interface, smoothing=smoothing)
+
+
+def test_the_oracle_expert_of_a_gain_only_residual_is_refused_naming_the_rate():
+    """With ``residual_rate`` 0 (``residual_gain`` alone) no nudge can bring the target to
+    the oracle's best slip."""
+    interface = ResidualInterface(0.0, 8000.0, 0.005, 0.5, None, 1, gain=4.0)
+    env = make_env(GROUPS, 2, seed=0)
+    with pytest.raises(ValueError, match="warm_start on peak_tracking_oracle needs "
+                                         "residual_rate > 0"):
+        record_expert(env, interface, "peak_tracking_oracle", 10)
