@@ -30,7 +30,8 @@ def interface_from_dict(data: dict) -> Interface:
                                  data["lock_slip"], scale, history,
                                  data.get("residual_offset", 0.0),
                                  data.get("valve_steps"), data.get("residual_penalty", 0.0),
-                                 data.get("residual_gain", 1.0))
+                                 data.get("residual_gain", 1.0),
+                                 data.get("privileged_critic", False))
     if data.get("valve"):
         return ValveInterface(scale, history)
     return RateInterface.from_dict(data)

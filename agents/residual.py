@@ -36,8 +36,19 @@ pressure goes to the valves through the env's pressure-to-valve map
 (:func:`envs.actions.valve_action`, with a period's build and dump ``valve_steps``
 [psi]). ``a = 1`` is ``peak_seeking`` in the valve mode to the bit.
 
-The interface, ``rate``, ``G``, ``offset``, ``p_max``, ``control_dt``, ``lock_slip`` and
-``valve_steps`` included, is saved with the model.
+With ``privileged_critic`` the training VecEnv gives the critic two more inputs that the
+env does not observe (``PRIVILEGED_INPUTS``, clipped to +-5)::
+
+    oracle_slip  (s_best - 0.2) / 0.1      the best slip now,
+    oracle_gap   (s_best - target) / 0.1   how far the seeker's target lies from it,
+
+``s_best`` the target of :class:`agents.controllers.PeakTrackingOracle` (the argmax of the
+car's true steady friction at its true speed and road), at most ``s_max``. The actor's
+features mask them (:class:`agents.asymmetric.AsymmetricActorCriticPolicy`), so the
+trained policy acts on the observation alone; on the plain env it is given zeros there.
+
+The interface, ``rate``, ``G``, ``offset``, ``p_max``, ``control_dt``, ``lock_slip``,
+``valve_steps`` and ``privileged_critic`` included, is saved with the model.
 """
 
 from __future__ import annotations
@@ -51,11 +62,13 @@ from envs.actions import VALVE_HOLD, box_action, check_valves, valve_action
 from envs.readout import OBS_PRESSURE
 from observer.params import ObserverParams
 
-from .controllers import PeakSeeking
+from .controllers import PeakSeeking, PeakTrackingOracle
 from .pressure_rate import ObservationScale, PressureRateVecEnv, RatePolicy, check_number
 
 TARGET_CENTER, TARGET_SPREAD = 0.2, 0.1  # [-] the seeker_target input's affine map
 INPUTS = ("seeker_target", "seeker_climb")  # what the agent sees besides the observation
+PRIVILEGED_INPUTS = ("oracle_slip", "oracle_gap")  # what only the critic sees (module doc)
+PRIVILEGED_BOUND = 5.0  # [-] |input| at most
 
 
 def check_rate(rate: float, gain: float = 1.0) -> float:
@@ -147,26 +160,52 @@ class SeekerResidual:
         return valve_action(pressure, rows[:, OBS_PRESSURE] * self.p_max, *self.valve_steps)
 
 
+class PrivilegedInputs:
+    """``PRIVILEGED_INPUTS`` (module doc) of the cars of a braking VecEnv (one of
+    :class:`agents.sb3_vec_env.BrakingVecEnv`, or of
+    :class:`agents.mixed_vec_env.MixedBrakingVecEnv`'s groups, in order), read from its
+    simulators' true state, against ``seeker``'s targets."""
+
+    def __init__(self, venv, seeker: PeakSeeking) -> None:
+        self.oracles = [PeakTrackingOracle(g) for g in getattr(venv, "groups", [venv])]
+        self.seeker = seeker
+
+    def __call__(self) -> np.ndarray:
+        """float32 (N, 2): ``oracle_slip`` and ``oracle_gap`` of every car now."""
+        best = np.concatenate([oracle.cars_best_slip() for oracle in self.oracles])
+        best = np.minimum(best, self.seeker.s_max)
+        inputs = np.column_stack([best - TARGET_CENTER, best - self.seeker.target])
+        return np.clip(inputs / TARGET_SPREAD, -PRIVILEGED_BOUND, PRIVILEGED_BOUND).astype(
+            np.float32)
+
+
 class ResidualVecEnv(PressureRateVecEnv):
     """An SB3 ``VecEnv`` of braking cars taking residual actions (module doc). A finished
     episode's ``terminal_observation`` carries the seeker's inputs of the period before.
     The reward is the env's minus ``penalty*u^2`` (a training term that keeps the agent at
-    the seeker, ``u = 0``, where leaving it gains less)."""
+    the seeker, ``u = 0``, where leaving it gains less). With ``privileged`` (a
+    :class:`PrivilegedInputs` of ``venv``) its inputs follow the seeker's."""
 
     def __init__(self, venv, residual: SeekerResidual, obs_scale=None, history: int = 1,
-                 penalty: float = 0.0):
+                 penalty: float = 0.0, privileged: PrivilegedInputs | None = None):
         super().__init__(venv, 1.0, obs_scale, history)  # the seeker, not a rate, sets Pb
         self.residual = residual
         self.penalty = check_penalty(penalty)
+        self.privileged = privileged
         self._cost = np.zeros(self.num_envs, dtype=np.float32)  # penalty*u^2 of the step
         low, high = self.observation_space.low, self.observation_space.high
-        extra = np.array([3.0, 1.0], dtype=np.float32)  # |seeker_target| <= 2.5, |climb| <= 1
+        extra = [3.0, 1.0]  # |seeker_target| <= 2.5, |climb| <= 1
+        if privileged is not None:
+            extra += [PRIVILEGED_BOUND] * len(PRIVILEGED_INPUTS)
+        extra = np.array(extra, dtype=np.float32)
         self.observation_space = type(self.observation_space)(
             np.concatenate([low, -extra]), np.concatenate([high, extra]), dtype=np.float32)
         self._inputs: np.ndarray | None = None
 
     def _with_inputs(self, stacked: np.ndarray, starts: np.ndarray) -> np.ndarray:
         self._inputs = self.residual.inputs(self._obs, starts)
+        if self.privileged is not None:
+            self._inputs = np.concatenate([self._inputs, self.privileged()], axis=1)
         return np.concatenate([stacked, self._inputs], axis=1)
 
     def reset(self):
@@ -190,11 +229,15 @@ class ResidualVecEnv(PressureRateVecEnv):
 
 
 class ResidualPolicy(RatePolicy):
-    """An SB3 model trained on residual actions, as a policy of the plain env."""
+    """An SB3 model trained on residual actions, as a policy of the plain env; one trained
+    with a privileged critic (``privileged``) is given zeros for the inputs its actor
+    masks."""
 
-    def __init__(self, model, residual: SeekerResidual, obs_scale=None, history: int = 1):
+    def __init__(self, model, residual: SeekerResidual, obs_scale=None, history: int = 1,
+                 privileged: bool = False):
         super().__init__(model, 1.0, obs_scale, history)
         self.residual = residual
+        self.privileged = bool(privileged)
 
     @property
     def action_mode(self) -> str:
@@ -202,7 +245,10 @@ class ResidualPolicy(RatePolicy):
         return "pressure" if self.residual.valve_steps is None else "valve"
 
     def network_input(self, rows, seen, starts):
-        return np.concatenate([seen, self.residual.inputs(rows, starts)], axis=1)
+        parts = [seen, self.residual.inputs(rows, starts)]
+        if self.privileged:
+            parts.append(np.zeros((seen.shape[0], len(PRIVILEGED_INPUTS)), np.float32))
+        return np.concatenate(parts, axis=1)
 
     def env_action(self, rows, actions, starts):
         return self.residual(rows, actions)
@@ -223,9 +269,12 @@ class ResidualInterface:
     valve_steps: tuple[float, float] | None = None
     penalty: float = 0.0  # training only (ResidualVecEnv); the policy ignores it
     gain: float = 1.0  # G of the module doc: the seeker's step scaled by G**u
+    privileged: bool = False  # the critic also sees PRIVILEGED_INPUTS in training
 
     def __post_init__(self) -> None:
         check_rate(self.rate, check_gain(self.gain))
+        if not isinstance(self.privileged, bool):
+            raise ValueError(f"privileged_critic must be true or false, got {self.privileged!r}")
         check_offset(self.offset)
         check_penalty(self.penalty)
         object.__setattr__(self, "valve_steps", check_valve_steps(self.valve_steps))
@@ -236,12 +285,15 @@ class ResidualInterface:
 
     def wrap(self, venv) -> ResidualVecEnv:
         """The training VecEnv: ``venv`` taking residual actions."""
-        return ResidualVecEnv(venv, self._residual(), self.obs_scale, self.history,
-                              self.penalty)
+        residual = self._residual()
+        privileged = PrivilegedInputs(venv, residual.seeker) if self.privileged else None
+        return ResidualVecEnv(venv, residual, self.obs_scale, self.history, self.penalty,
+                              privileged)
 
     def policy(self, model) -> ResidualPolicy:
         """``model`` as a policy of the plain env."""
-        return ResidualPolicy(model, self._residual(), self.obs_scale, self.history)
+        return ResidualPolicy(model, self._residual(), self.obs_scale, self.history,
+                              self.privileged)
 
     def to_dict(self) -> dict:
         scale = None if self.obs_scale is None else self.obs_scale.to_dict()
@@ -249,4 +301,5 @@ class ResidualInterface:
                 "control_dt": self.control_dt, "lock_slip": self.lock_slip,
                 "obs_scale": scale, "history": self.history,
                 "valve_steps": None if self.valve_steps is None else list(self.valve_steps),
-                "residual_penalty": self.penalty, "residual_gain": self.gain}
+                "residual_penalty": self.penalty, "residual_gain": self.gain,
+                "privileged_critic": self.privileged}

@@ -52,8 +52,8 @@ DISTRIBUTIONS = ("uniform", "loguniform", "randint", "choice")
 SEARCHES = ("optuna",)
 # entries of a hyperparameter file that train.train.train reads besides SB3's arguments
 INTERFACE_KEYS = ("n_envs", "policy", "max_pressure_step", "slip_target", "residual_rate",
-                  "residual_offset", "residual_penalty", "residual_gain", "scale_observations",
-                  "obs_history", "warm_start")
+                  "residual_offset", "residual_penalty", "residual_gain", "privileged_critic",
+                  "scale_observations", "obs_history", "warm_start")
 # constructor arguments that train.train.train sets itself
 _SET_BY_TRAIN = ("self", "policy", "env", "tensorboard_log", "verbose", "seed", "device",
                  "_init_setup_model")

@@ -47,7 +47,7 @@ from agents.interfaces import interface_from_dict
 from agents.mixed_vec_env import MixedBrakingVecEnv
 from agents.pressure_rate import ObservationScale, RateInterface
 from agents.pretrained import sb3_class
-from agents.residual import ResidualInterface
+from agents.residual import PRIVILEGED_INPUTS, ResidualInterface
 from agents.sb3_vec_env import BrakingVecEnv
 from agents.slip_target import SlipTargetInterface
 from agents.valve import ValveInterface
@@ -242,7 +242,7 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     ``max_pressure_step`` for rate actions, ``slip_target: [low, high]`` for slip-target
     actions, :mod:`agents.slip_target`, ``residual_rate`` and/or ``residual_gain`` for
     residual actions on ``peak_seeking``, :mod:`agents.residual`, with their
-    ``residual_offset`` and ``residual_penalty``; and
+    ``residual_offset``, ``residual_penalty`` and ``privileged_critic``; and
     ``scale_observations``, ``obs_history``; None is absent) and build the interface. In
     the env's ``action_mode="valve"`` the valves pass through, seen through the scaling
     and history (:class:`agents.valve.ValveInterface`), or residual actions are discrete
@@ -252,7 +252,9 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     residual = any(k in given for k in RESIDUAL_KEYS)
     offset = params.pop("residual_offset", None) or 0.0
     penalty = params.pop("residual_penalty", None) or 0.0
-    for key, value in (("residual_offset", offset), ("residual_penalty", penalty)):
+    privileged = params.pop("privileged_critic", None) or False
+    for key, value in (("residual_offset", offset), ("residual_penalty", penalty),
+                       ("privileged_critic", privileged)):
         if value and not residual:
             raise ValueError(f"{key} needs residual_rate or residual_gain (residual actions)")
     kinds = {"residual" if k in RESIDUAL_KEYS else k for k in given}
@@ -286,7 +288,7 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
         return ResidualInterface(given.get("residual_rate", 0.0), config["p_max"],
                                  config["control_dt"], config["lock_slip"], scale, history,
                                  offset, valve_steps(config) if valve else None, penalty,
-                                 given.get("residual_gain", 1.0))
+                                 given.get("residual_gain", 1.0), privileged)
     return RateInterface(given["max_pressure_step"], scale, history)
 
 
@@ -402,6 +404,11 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
                              or algo != "ppo"):
         raise ValueError("warm_start needs PPO with rate actions (max_pressure_step) or "
                          "residual actions (residual_rate, residual_gain)")
+    privileged = getattr(interface, "privileged", False)
+    if privileged and (algo != "ppo" or params.get("policy", "MlpPolicy") != "MlpPolicy"):
+        raise ValueError(f"privileged_critic needs --algo ppo with policy MlpPolicy (it "
+                         f"becomes an asymmetric actor-critic), got --algo {algo} with policy "
+                         f"{params.get('policy', 'MlpPolicy')}")
     prepare_out(out, resume, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     (out / "run.json").write_text(json.dumps({
@@ -418,6 +425,11 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
         model.set_env(env)  # the resumed checkpoint continues on the new cars
     else:
         policy = params.pop("policy", "MlpPolicy")
+        if privileged:  # the critic alone sees the interface's last inputs
+            from agents.asymmetric import AsymmetricActorCriticPolicy
+            policy = AsymmetricActorCriticPolicy
+            params["policy_kwargs"] = {**params.get("policy_kwargs", {}),
+                                       "privileged": len(PRIVILEGED_INPUTS)}
         model = cls(policy, env, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
                     verbose=0, **schedules(params))
         if warm is not None:
