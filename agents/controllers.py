@@ -175,7 +175,7 @@ class PeakTrackingOracle(SlipTracking):
     S_MIN = 0.02
     START = 0.2  # [-] the first target at most: the slip-tracking baseline's
     _SLIPS = 2001
-    _SPEEDS = np.linspace(0.0, 60.0, 241)
+    SPEEDS = np.linspace(0.0, 60.0, 241)  # [m/s] the speeds of :meth:`table`
 
     def __init__(self, env, slip_margin: float = 0.05, target_rate: float = 2.0,
                  kp: float = 4000.0, ki: float = 40000.0) -> None:
@@ -205,15 +205,20 @@ class PeakTrackingOracle(SlipTracking):
             keys = np.column_stack([keys, records])
         roads, car_road = np.unique(keys, axis=0, return_inverse=True)
         for j, road in enumerate(roads):
-            car_model = model if records is None else model.with_record(road[1:])
-            key = (car_model, float(road[0]))
-            if key not in self._targets:
-                slips = np.linspace(self.S_MIN, self.s_max, self._SLIPS)
-                mu = car_model.mu_steady(slips[None, :], self._SPEEDS[:, None], float(road[0]))
-                self._targets[key] = slips[np.argmax(mu, axis=1)]
             rows = car_road.ravel() == j
-            out[rows] = np.interp(v[rows], self._SPEEDS, self._targets[key])
+            out[rows] = np.interp(v[rows], self.SPEEDS, self.table(model, road))
         return out
+
+    def table(self, model, road) -> np.ndarray:
+        """The best slip at the speeds ``SPEEDS`` (241 from 0 to 60 m/s) on ``road``: its
+        theta, then for a surface model the car's parameter record (cached)."""
+        car_model = model if len(road) == 1 else model.with_record(road[1:])
+        key = (car_model, float(road[0]))
+        if key not in self._targets:
+            slips = np.linspace(self.S_MIN, self.s_max, self._SLIPS)
+            mu = car_model.mu_steady(slips[None, :], self.SPEEDS[:, None], float(road[0]))
+            self._targets[key] = slips[np.argmax(mu, axis=1)]
+        return self._targets[key]
 
     def cars_best_slip(self) -> np.ndarray:
         """:meth:`best_slip` of every car of the env the oracle was made with, now."""

@@ -1,12 +1,13 @@
 """A real short PPO run in every action the agent can take (the env's pressure, pressure
 rate and valve modes; slip targets and residuals on peak_seeking in front of the
-pressure mode; residuals on peak_seeking on the valves): it trains, saves, reloads
-through its saved interface and brakes a stop of the env in its mode (a barely trained
-valve policy may not stop in the time limit)."""
+pressure mode, one of them with a privileged critic; residuals on peak_seeking on the
+valves): it trains, saves, reloads through its saved interface and brakes a stop of the
+env in its mode (a barely trained valve policy may not stop in the time limit)."""
 
 import numpy as np
 import pytest
 
+from agents.asymmetric import AsymmetricActorCriticPolicy
 from agents.interfaces import interface_from_dict
 from agents.pretrained import as_env_policy, load_sb3_model
 from train.evaluate import run_episode
@@ -30,6 +31,8 @@ SETUPS = {  # name: (YAML lines, scenario action mode, interface type saved)
     "residual": ("residual_rate: 1.0\n  obs_history: 2\n"
                  "  warm_start: {controller: peak_tracking_oracle, steps: 50, epochs: 1}",
                  "pressure", "ResidualInterface"),
+    "residual_privileged_critic": ("residual_gain: 4.0\n  privileged_critic: true",
+                                   "pressure", "ResidualInterface"),
     "valve_residual": ("env_kwargs: {action_mode: valve, actuator: hydraulic}\n"
                        "  residual_rate: 0.1\n  residual_offset: 0.05\n"
                        "  warm_start: {controller: peak_seeking, steps: 50, epochs: 1}",
@@ -51,6 +54,8 @@ def test_a_short_run_trains_saves_reloads_and_brakes_in_its_action_mode(tmp_path
     assert (saved is None) == (kind is None)
     if kind is not None:
         assert type(interface_from_dict(saved)).__name__ == kind
+    privileged = "privileged_critic" in lines
+    assert isinstance(model.policy, AsymmetricActorCriticPolicy) == privileged
     actuator = "hydraulic" if mode == "valve" else "ideal"
     scenario = Scenario("t", "parameter_based", 1.0, 8.0, actuator=actuator, action_mode=mode)
     row, trace = run_episode(str(final), scenario, seed=0, policy=as_env_policy(model))
