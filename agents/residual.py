@@ -63,7 +63,7 @@ from envs.friction import SurfaceFrictionModel
 from envs.readout import OBS_PRESSURE
 from observer.params import ObserverParams
 
-from .controllers import PeakSeeking, PeakTrackingOracle
+from .controllers import PeakSeeking, PeakTrackingOracle, _simulator
 from .pressure_rate import ObservationScale, PressureRateVecEnv, RatePolicy, check_number
 
 TARGET_CENTER, TARGET_SPREAD = 0.2, 0.1  # [-] the seeker_target input's affine map
@@ -161,14 +161,23 @@ class SeekerResidual:
         return valve_action(pressure, rows[:, OBS_PRESSURE] * self.p_max, *self.valve_steps)
 
 
+def braking_envs(venv) -> list:
+    """The braking envs that hold the cars of ``venv``, in car order, through SB3's
+    ``VecEnvWrapper``s: the groups of a :class:`agents.mixed_vec_env.MixedBrakingVecEnv`,
+    the single envs of SB3's ``DummyVecEnv``, or ``venv`` itself (an
+    :class:`agents.sb3_vec_env.BrakingVecEnv`)."""
+    while not hasattr(venv, "groups") and not hasattr(venv, "envs") and hasattr(venv, "venv"):
+        venv = venv.venv
+    return list(getattr(venv, "groups", getattr(venv, "envs", [venv])))
+
+
 class PrivilegedInputs:
-    """``PRIVILEGED_INPUTS`` (module doc) of the cars of a braking VecEnv (one of
-    :class:`agents.sb3_vec_env.BrakingVecEnv`, or of
-    :class:`agents.mixed_vec_env.MixedBrakingVecEnv`'s groups, in order), read from its
-    simulators' true state, against ``seeker``'s targets."""
+    """``PRIVILEGED_INPUTS`` (module doc) of the cars of a braking VecEnv
+    (:func:`braking_envs`), read from its simulators' true state, against ``seeker``'s
+    targets."""
 
     def __init__(self, venv, seeker: PeakSeeking) -> None:
-        self.oracles = [PeakTrackingOracle(g) for g in getattr(venv, "groups", [venv])]
+        self.oracles = [PeakTrackingOracle(env) for env in braking_envs(venv)]
         self.seeker = seeker
         self._roads = [None] * len(self.oracles)  # per group: its cars' roads last seen
         self._tables = np.empty((venv.num_envs, PeakTrackingOracle.SPEEDS.size))
@@ -178,7 +187,7 @@ class PrivilegedInputs:
         the best slip over speed looked up again only where its road has changed."""
         speeds, first, v = PeakTrackingOracle.SPEEDS, 0, []
         for k, oracle in enumerate(self.oracles):
-            sim = oracle.env.simulator
+            sim = _simulator(oracle.env)
             roads = sim.theta[:, None]
             if isinstance(sim.model, SurfaceFrictionModel):
                 roads = np.column_stack([roads, sim.surface_params])

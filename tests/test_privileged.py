@@ -97,3 +97,24 @@ def test_the_yaml_key_needs_residual_actions_and_ppo(tmp_path):
         train("sac", seed=0, timesteps=100, out=tmp_path / "run", config=config,
               models=("parameter_based",))
     assert not (tmp_path / "run").exists()
+
+
+def test_the_inputs_are_read_through_wrappers_and_from_single_envs():
+    """Under SB3's ``VecMonitor`` and from a ``DummyVecEnv`` of single envs (the training
+    benchmark's), every car's inputs are its own best slip."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    import envs
+
+    configs = [{"friction_model": "burckhardt", "surface": "snow", "v0": 30.0},
+               {"friction_model": "lugre_dynamic", "theta": 4.0, "v0": 20.0}]
+    venv = VecMonitor(DummyVecEnv([lambda c=c: gym.make(envs.ENV_ID, **c) for c in configs]))
+    interface = ResidualInterface(0.0, P_MAX, DT, LOCK, None, 1, gain=4.0, privileged=True)
+    env = interface.wrap(venv)
+    seen = env.reset()
+    seeker = env.residual.seeker
+    sims = [e.unwrapped.simulator for e in venv.venv.envs]
+    best = np.array([_best_slip(sim, 0, seeker.s_max) for sim in sims])
+    np.testing.assert_allclose(seen[:, 5 + len(INPUTS)], (best - 0.2) / 0.1, atol=2e-3)
+    assert best[1] - best[0] > 0.2  # snow's peak against dynamic LuGre's lock limit
