@@ -32,7 +32,14 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
 import envs
 from envs.friction import SEED_MODELS, SURFACE_MODELS
-from train.train import HYPERPARAMS_DIR, load_hyperparams, make_env, rate_interface, training_groups
+from train.train import (
+    HYPERPARAMS_DIR,
+    load_hyperparams,
+    make_env,
+    policy_of,
+    rate_interface,
+    training_groups,
+)
 
 ALL_MODELS = (*SEED_MODELS, *SURFACE_MODELS)
 
@@ -79,8 +86,8 @@ def run(kind: str, rollouts: int, n_envs: int | None = None, seed: int = 0,
     n_envs = yaml_envs if n_envs is None else n_envs
     if "batch_size" not in (overrides or {}):  # the same minibatch count as the YAML's
         params["batch_size"] = params["batch_size"] * n_envs // yaml_envs
-    policy = params.pop("policy")
     interface = rate_interface(params, groups, n_envs, seed)
+    policy = policy_of(params, interface)
     params.pop("warm_start", None)  # a one-off fit before training: not throughput
     base = make_env(groups, n_envs, seed) if kind == "batched" else dummy_env(groups, n_envs,
                                                                               seed)

@@ -292,6 +292,21 @@ def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
     return RateInterface(given["max_pressure_step"], scale, history)
 
 
+def policy_of(params: dict, interface):
+    """Pop the hyperparameters' ``policy`` (SB3's name, ``MlpPolicy`` by default) and
+    return what SB3 is given: for an interface with a privileged critic, the asymmetric
+    actor-critic (:mod:`agents.asymmetric`), with the count of the inputs its actor masks
+    put in ``params["policy_kwargs"]``."""
+    policy = params.pop("policy", "MlpPolicy")
+    if not getattr(interface, "privileged", False):
+        return policy
+    from agents.asymmetric import AsymmetricActorCriticPolicy
+
+    params["policy_kwargs"] = {**params.get("policy_kwargs", {}),
+                               "privileged": len(PRIVILEGED_INPUTS)}
+    return AsymmetricActorCriticPolicy
+
+
 def steps_to_run(model, steps: int) -> tuple[int | None, int]:
     """``(run, chunk)``: the environment steps that ``model.learn(steps)`` really runs, and
     the collection they are whole multiples of. SB3 checks its step count only between
@@ -424,12 +439,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     if model is not None:
         model.set_env(env)  # the resumed checkpoint continues on the new cars
     else:
-        policy = params.pop("policy", "MlpPolicy")
-        if privileged:  # the critic alone sees the interface's last inputs
-            from agents.asymmetric import AsymmetricActorCriticPolicy
-            policy = AsymmetricActorCriticPolicy
-            params["policy_kwargs"] = {**params.get("policy_kwargs", {}),
-                                       "privileged": len(PRIVILEGED_INPUTS)}
+        policy = policy_of(params, interface)
         model = cls(policy, env, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
                     verbose=0, **schedules(params))
         if warm is not None:
