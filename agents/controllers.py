@@ -191,6 +191,7 @@ class PeakTrackingOracle(SlipTracking):
         self.s_max = lock_slip - slip_margin
         self.target_rate = float(target_rate)
         self._targets: dict[tuple, np.ndarray] = {}  # (model, theta): best slip per speed
+        self._cars = None  # (model, every car's road, its table) of the last cars_best_slip
 
     def slip(self, obs):
         return SlipTrackingOracle.slip(self, obs)
@@ -221,11 +222,24 @@ class PeakTrackingOracle(SlipTracking):
         return self._targets[key]
 
     def cars_best_slip(self) -> np.ndarray:
-        """:meth:`best_slip` of every car of the env the oracle was made with, now."""
+        """:meth:`best_slip` of every car of the env the oracle was made with, now: each
+        car's :meth:`table` is looked up again only where its road (or the model) has
+        changed since the last call."""
         sim = _simulator(self.env)
-        surface = isinstance(sim.model, SurfaceFrictionModel)
-        return self.best_slip(sim.model, sim.v, sim.theta,
-                              sim.surface_params if surface else None)
+        roads = sim.theta[:, None]
+        if isinstance(sim.model, SurfaceFrictionModel):
+            roads = np.column_stack([roads, sim.surface_params])
+        known = self._cars
+        if known is None or known[0] is not sim.model or known[1].shape != roads.shape:
+            known = self._cars = (sim.model, roads.copy(), [None] * len(roads))
+            changed = range(len(roads))
+        else:
+            changed = np.flatnonzero(np.any(roads != known[1], axis=1))
+        for i in changed:
+            known[1][i] = roads[i]
+            known[2][i] = self.table(sim.model, roads[i])
+        return np.array([np.interp(v, self.SPEEDS, table)
+                         for v, table in zip(sim.v, known[2], strict=True)])
 
     def pressure(self, obs):
         target = self._rows("target", obs.shape[0], np.nan)

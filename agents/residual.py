@@ -59,11 +59,10 @@ from types import SimpleNamespace
 import numpy as np
 
 from envs.actions import VALVE_HOLD, box_action, check_valves, valve_action
-from envs.friction import SurfaceFrictionModel
 from envs.readout import OBS_PRESSURE
 from observer.params import ObserverParams
 
-from .controllers import PeakSeeking, PeakTrackingOracle, _simulator
+from .controllers import PeakSeeking, PeakTrackingOracle
 from .pressure_rate import ObservationScale, PressureRateVecEnv, RatePolicy, check_number
 
 TARGET_CENTER, TARGET_SPREAD = 0.2, 0.1  # [-] the seeker_target input's affine map
@@ -179,37 +178,11 @@ class PrivilegedInputs:
     def __init__(self, venv, seeker: PeakSeeking) -> None:
         self.oracles = [PeakTrackingOracle(env) for env in braking_envs(venv)]
         self.seeker = seeker
-        self._roads = [None] * len(self.oracles)  # per group: its cars' roads last seen
-        self._tables = np.empty((venv.num_envs, PeakTrackingOracle.SPEEDS.size))
-
-    def best_slip(self) -> np.ndarray:
-        """:meth:`PeakTrackingOracle.cars_best_slip` of every car, each car's table of
-        the best slip over speed looked up again only where its road has changed."""
-        speeds, first, v = PeakTrackingOracle.SPEEDS, 0, []
-        for k, oracle in enumerate(self.oracles):
-            sim = _simulator(oracle.env)
-            roads = sim.theta[:, None]
-            if isinstance(sim.model, SurfaceFrictionModel):
-                roads = np.column_stack([roads, sim.surface_params])
-            known = self._roads[k]
-            if known is None:
-                known = self._roads[k] = roads.copy()
-                changed = range(len(roads))
-            else:
-                changed = np.flatnonzero(np.any(roads != known, axis=1))
-            for i in changed:
-                known[i] = roads[i]
-                self._tables[first + i] = oracle.table(sim.model, roads[i])
-            first += len(roads)
-            v.append(sim.v)
-        x = np.clip(np.concatenate(v), speeds[0], speeds[-1]) / (speeds[1] - speeds[0])
-        j = np.minimum(x.astype(np.int64), speeds.size - 2)
-        low = self._tables[np.arange(first), j]
-        return low + (x - j) * (self._tables[np.arange(first), j + 1] - low)
 
     def __call__(self) -> np.ndarray:
         """float32 (N, 2): ``oracle_slip`` and ``oracle_gap`` of every car now."""
-        best = np.minimum(self.best_slip(), self.seeker.s_max)
+        best = np.concatenate([oracle.cars_best_slip() for oracle in self.oracles])
+        best = np.minimum(best, self.seeker.s_max)
         inputs = np.column_stack([best - TARGET_CENTER, best - self.seeker.target])
         return np.clip(inputs / TARGET_SPREAD, -PRIVILEGED_BOUND, PRIVILEGED_BOUND).astype(
             np.float32)
