@@ -204,6 +204,7 @@ class BrakingBatch:
         self._chunks = readout.chunk_bounds(n, num_threads)
         self._threaded = self._chunks.size > 2
         self.rngs: list[np.random.Generator | None] = [None] * n
+        self.episodes = np.zeros(n, dtype=np.int64)  # episodes each car has begun (reset_car)
         self.v0 = np.ones(n)
         self.d_ref = np.ones(n)  # [m] v0^2/(2g): scale of the distance reward
         self.info_values = np.zeros((N_INFO, n))
@@ -305,8 +306,9 @@ class BrakingBatch:
     # -- episodes ----------------------------------------------------------------
     def reset_car(self, i: int, rng: np.random.Generator) -> None:
         """Start car ``i``'s episode: sample its road (theta, and the surface preset when
-        the config gives several) and speed from ``rng``."""
+        the config gives several) and speed from ``rng``; counts it in ``episodes[i]``."""
         self.rngs[i] = rng
+        self.episodes[i] += 1
         road = self._roads[self._car_road[i]]
         cfg = road.config
         theta = cfg["theta"]
