@@ -11,12 +11,16 @@ The cases cover the five built-in models, the surface models on several presets 
 surface profile, a theta profile, wheel-speed noise, the hydraulic modulator with valve
 actions, the rate actions, ``observation="truth"``, a LuGre Stribeck exponent other than
 0.5 and a user model (the general path), the native vector env with per-car configs
-(autoreset included), the threaded entry, the SB3 adapter and the bare ``Simulator``.
+(autoreset included), the threaded entry, the SB3 adapter and the bare ``Simulator``, and
+the models' ``mu_steady`` and ``peak``.
 Each action sequence is fixed (a seeded generator), the envs are seeded, and the speeds
 are low enough that the stop, the low-speed pass and lock-ups all occur.
 
 Run it with ``NUMBA_CACHE_DIR`` set to an empty folder to see the bits of the sources as
-they are (numba's cache does not notice every edit; docs/design.md).
+they are (numba's cache does not notice every edit; docs/design.md). The hashes depend on
+the processor (fused multiply-adds where it has them): ``benchmarks/fingerprint.json``
+holds those of the 2-core CI machine (AMD EPYC, AVX2 and FMA) at commit a5fed0c, the
+code before the compile-time work; record your own with ``--save`` before a change.
 """
 
 from __future__ import annotations
@@ -231,6 +235,21 @@ def case_simulator(hasher: Hasher) -> None:
             hasher.add((sim.plant, sim.obs))
 
 
+def case_steady(hasher: Hasher) -> None:
+    """``mu_steady`` and ``peak`` of every built-in model (the cfuncs the controllers and
+    the oracles use), on a grid of slip, speed and road."""
+    from envs.friction import FRICTION_MODELS, BurckhardtExample, make_friction_model
+
+    slip = np.concatenate([np.linspace(-1.2, 1.2, 241), [0.0, 1e-9, 1.0 - 1e-7, 1.0]])
+    for name in sorted(FRICTION_MODELS):
+        model = make_friction_model(name)
+        for v in (0.6, 5.0, 20.0, 40.0):
+            for theta in (0.5, 1.0, 2.5, 4.0):
+                hasher.add(model.mu_steady(slip, v, theta))
+                hasher.add(model.peak(v, theta))
+    hasher.add(BurckhardtExample().mu_steady(slip, 20.0, 1.0))
+
+
 CASES = {
     "lugre_dynamic": case_model("lugre_dynamic"),
     "lugre_pseudo_static": case_model("lugre_pseudo_static"),
@@ -251,6 +270,7 @@ CASES = {
     "threaded": case_threaded,
     "sb3": case_sb3,
     "simulator": case_simulator,
+    "steady": case_steady,
 }
 
 
