@@ -2,9 +2,11 @@
 
 Every controller has ``predict(observation, state=None, episode_start=None,
 deterministic=True) -> (actions, state)`` and works on one observation (shape (5,)) or a
-batch (shape (N, 5)); internal memory (integrators, phases) is per row and is cleared
-where ``episode_start`` is True, or by :meth:`reset`. They are made by name with
-:func:`agents.make_controller`. A controller that needs the truth (the oracle) reads it
+batch (shape (N, 5)); internal memory (integrators, phases) is per row and belongs to
+one stop: it is cleared where a row's stop begins, which the controller learns from the
+env it was made for or from ``episode_start`` (:mod:`agents.episodes`), and by
+:meth:`reset`. So one controller reused over stops in a plain Gymnasium loop acts on each
+as a fresh one. They are made by name with :func:`agents.make_controller`. A controller that needs the truth (the oracle) reads it
 from the environment it was made with, never from the observation.
 
 Observation entries (``envs.readout.OBSERVATION_NAMES``): 0 wheel speed ``r*omega/v_scale``,
@@ -19,6 +21,8 @@ from envs.actions import VALVE_BUILD, VALVE_DUMP, VALVE_HOLD, action_for_pressur
 from envs.friction import SurfaceFrictionModel
 from envs.params import VehicleParams
 from envs.readout import OBS_MU_HAT, OBS_PRESSURE, OBS_SLIP_HAT, OBS_WHEEL
+
+from .episodes import EpisodeStarts
 
 
 def _env_config(env) -> dict:
@@ -35,8 +39,10 @@ def _simulator(env):
 
 
 class Controller:
-    """Base: batching, episode-start handling and the pressure-to-action map of the env's
-    action mode (:func:`envs.actions.action_for_pressure`)."""
+    """Base: batching, episode starts (:mod:`agents.episodes`) and the pressure-to-action
+    map of the env's action mode (:func:`envs.actions.action_for_pressure`)."""
+
+    has_memory = True  # False: the action depends on the observation alone
 
     def __init__(self, env) -> None:
         config = _env_config(env)
@@ -46,10 +52,12 @@ class Controller:
         self.dt = config["control_dt"]
         self.vehicle = VehicleParams()
         self._memory: dict[str, np.ndarray] = {}
+        self._episodes = EpisodeStarts(env, type(self).__name__)
 
     def reset(self) -> None:
-        """Forget every row's memory (call at the start of episodes of a single env)."""
+        """Forget every row's memory now."""
         self._memory = {}
+        self._episodes.forget()
 
     def _rows(self, name: str, n: int, fill: float) -> np.ndarray:
         arr = self._memory.get(name)
@@ -62,11 +70,12 @@ class Controller:
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
         obs2 = obs.reshape(1, -1) if single else obs
+        starts = self._episodes(obs2, episode_start) if self.has_memory else None
         if self.config["action_mode"] == "valve" and self.native_valves:
-            self._clear(episode_start)
+            self._clear(starts)
             actions = self.valves(obs2)
         else:
-            pressure = self.pressures(obs2, episode_start)
+            pressure = self.pressures(obs2, starts)
             applied = obs2[:, OBS_PRESSURE] * self.p_max
             mode = self.config["action_mode"]
             actions = action_for_pressure(mode, pressure, applied, self.config)
@@ -100,6 +109,8 @@ class Controller:
 
 class FullPressure(Controller):
     """Full pressure all the time: the locking stop of a driver without ABS."""
+
+    has_memory = False
 
     def pressure(self, obs):
         return np.full(obs.shape[0], self.p_max)

@@ -66,6 +66,17 @@ class MixedBrakingVecEnv(VecEnv):
             g._batch.step(rows)
         return end_of_period(self.groups, self._cars_of, self._elapsed)
 
+    @property
+    def episodes(self) -> np.ndarray:
+        """int64 (N,): the episodes each car has begun, group after group
+        (:attr:`BrakingVecEnv.episodes`)."""
+        return np.concatenate([g.episodes for g in self.groups])
+
+    @property
+    def observation_values(self) -> np.ndarray:
+        """float32 (N, 5): the observations last returned, group after group."""
+        return np.concatenate([g.observation_values for g in self.groups])
+
     def close(self) -> None:
         for g in self.groups:
             g.close()

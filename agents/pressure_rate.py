@@ -34,6 +34,8 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 from envs.actions import MODE_PRESSURE_RATE, box_action, commands
 from envs.readout import OBS_PRESSURE
 
+from .episodes import EpisodeStarts
+
 
 def check_number(name: str, value, ok, allowed: str) -> float:
     """``value`` as a float when it is a finite number (not a bool) with ``ok(value)``,
@@ -192,41 +194,48 @@ class PressureRateVecEnv(VecEnvWrapper):
 class RatePolicy:
     """An SB3 model trained on rate actions, seen as a policy of the plain env: its
     ``predict`` takes the env's observations (one or a batch), builds what the network saw
-    in training (scaling, history: cleared where ``episode_start`` is True or by
-    :meth:`reset`) and returns pressure actions."""
+    in training (scaling, history) and returns pressure actions. Its memory (the history,
+    and a subclass's controller state) belongs to one stop: cleared where a row's stop
+    begins, learned from ``env`` (the env it is made for) or from ``episode_start``
+    (:mod:`agents.episodes`), and by :meth:`reset`."""
 
     action_mode = "pressure"  # the env's action mode its actions are for (envs.actions)
 
     def __init__(self, model, max_step: float, obs_scale: ObservationScale | None = None,
-                 history: int = 1) -> None:
+                 history: int = 1, env=None) -> None:
         self.model = model
         self.max_step = check_max_step(max_step)
         self.obs_scale = obs_scale
         self.frames = ObservationHistory(history)
         self._started = False
+        self._episodes = EpisodeStarts(env, type(self).__name__)
+
+    @property
+    def has_memory(self) -> bool:
+        """Whether the action depends on earlier observations of the stop."""
+        return self.frames.history > 1
 
     def reset(self) -> None:
-        """Forget the history (call at the start of each episode of a single env)."""
+        """Forget the memory of every row now."""
         self._started = False
+        self._episodes.forget()
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
         rows = obs.reshape(-1, obs.shape[-1])
+        starts = self._episodes(rows, episode_start, required=self.has_memory)
         rows_seen = scaled(rows, self.obs_scale)
         if not self._started:
             seen = self.frames.start(rows_seen)
             self._started = True
             starts = np.ones(rows.shape[0], dtype=bool)
-        elif episode_start is not None and np.any(episode_start):
+        elif np.any(starts):
             self.frames.push(rows_seen)
-            starts = np.reshape(np.asarray(episode_start, dtype=bool), -1)
             seen = self.frames.start(rows_seen, np.flatnonzero(starts))
         else:
             seen = self.frames.push(rows_seen)
-            starts = np.zeros(rows.shape[0], dtype=bool)
         rate, state = self.model.predict(self.network_input(rows, seen, starts), state=state,
-                                         episode_start=episode_start,
-                                         deterministic=deterministic)
+                                         episode_start=starts, deterministic=deterministic)
         action = self.env_action(rows, rate, starts)
         return (action[0] if obs.ndim == 1 else action), state
 
@@ -259,9 +268,9 @@ class RateInterface:
         """The training VecEnv: ``venv`` taking rate actions, seen through this interface."""
         return PressureRateVecEnv(venv, self.max_step, self.obs_scale, self.history)
 
-    def policy(self, model) -> RatePolicy:
-        """``model`` as a policy of the plain env."""
-        return RatePolicy(model, self.max_step, self.obs_scale, self.history)
+    def policy(self, model, env=None) -> RatePolicy:
+        """``model`` as a policy of the plain env (made for ``env``: :class:`RatePolicy`)."""
+        return RatePolicy(model, self.max_step, self.obs_scale, self.history, env)
 
     def to_dict(self) -> dict:
         scale = None if self.obs_scale is None else self.obs_scale.to_dict()

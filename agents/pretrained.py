@@ -18,12 +18,13 @@ from .interfaces import interface_from_dict
 POLICIES_DIR = Path(__file__).parent / "policies"
 
 
-def as_env_policy(model):
+def as_env_policy(model, env=None):
     """An SB3 model as a policy of ``QuarterCarBraking-v0``: through its saved
-    :class:`~agents.pressure_rate.RateInterface` (``rate_interface`` attribute) when it was
-    trained on rate actions, else the model itself."""
+    interface (``rate_interface`` attribute: :mod:`agents.interfaces`) when it was trained
+    on one, made for ``env`` (whose resets clear its memory: :mod:`agents.episodes`), else
+    the model itself."""
     interface = getattr(model, "rate_interface", None)
-    return model if interface is None else interface_from_dict(interface).policy(model)
+    return model if interface is None else interface_from_dict(interface).policy(model, env)
 
 
 SB3_ALGOS = ("PPO", "SAC", "TD3", "RecurrentPPO")
@@ -122,14 +123,20 @@ def pretrained_card(name: str) -> dict:
     return json.loads(_path(name, ".json").read_text())
 
 
-def load_pretrained(name: str = "ppo"):
+def load_pretrained(name: str = "ppo", env=None):
     """A shipped policy, ready for ``QuarterCarBraking-v0``: an object with SB3's
     ``predict(observation, state=None, episode_start=None, deterministic=True)``, for one
     observation or a batch, returning the actions of its ``action_mode`` (the card's
     too): pressure actions for the default config, valve actions for an env made with
-    ``action_mode="valve", actuator="hydraulic"`` (``"ppo_valve"``)."""
+    ``action_mode="valve", actuator="hydraulic"`` (``"ppo_valve"``).
+
+    Its memory (input history, the seeker's state) belongs to one stop. Made for ``env``
+    (a single env, the native vector env or the SB3 adapter), it learns of that env's
+    resets and autoresets itself, so a plain loop over stops needs nothing else; without
+    ``env``, ``predict`` needs ``episode_start`` (SB3's convention) and raises
+    ``ValueError`` without it (:mod:`agents.episodes`)."""
     pretrained_card(name)  # the shipped policy exists, with its card
-    return as_env_policy(load_sb3_model(_path(name, ".zip")))
+    return as_env_policy(load_sb3_model(_path(name, ".zip")), env)
 
 
 def _path(name: str, suffix: str) -> Path:

@@ -242,9 +242,11 @@ class ResidualPolicy(RatePolicy):
     with a privileged critic (``privileged``) is given zeros for the inputs its actor
     masks."""
 
+    has_memory = True  # the seeker's state
+
     def __init__(self, model, residual: SeekerResidual, obs_scale=None, history: int = 1,
-                 privileged: bool = False):
-        super().__init__(model, 1.0, obs_scale, history)
+                 privileged: bool = False, env=None):
+        super().__init__(model, 1.0, obs_scale, history, env)
         self.residual = residual
         self.privileged = bool(privileged)
 
@@ -299,10 +301,10 @@ class ResidualInterface:
         return ResidualVecEnv(venv, residual, self.obs_scale, self.history, self.penalty,
                               privileged)
 
-    def policy(self, model) -> ResidualPolicy:
-        """``model`` as a policy of the plain env."""
+    def policy(self, model, env=None) -> ResidualPolicy:
+        """``model`` as a policy of the plain env (made for ``env``: :class:`RatePolicy`)."""
         return ResidualPolicy(model, self._residual(), self.obs_scale, self.history,
-                              self.privileged)
+                              self.privileged, env)
 
     def to_dict(self) -> dict:
         scale = None if self.obs_scale is None else self.obs_scale.to_dict()

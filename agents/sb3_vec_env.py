@@ -159,6 +159,18 @@ class BrakingVecEnv(VecEnv):
         return self._batch.sim
 
     @property
+    def episodes(self) -> np.ndarray:
+        """int64 (N,): the episodes each car has begun (resets and autoresets); with
+        :attr:`observation_values`, how a policy made for this env tells where each car's
+        stops begin (:mod:`agents.episodes`)."""
+        return self._batch.episodes
+
+    @property
+    def observation_values(self) -> np.ndarray:
+        """float32 (N, 5): the observations last returned (by ``reset`` or ``step_wait``)."""
+        return self._batch.observation_values
+
+    @property
     def car_configs(self) -> list[dict]:
         """Every car's resolved config (the shared ``config`` with the car's overrides)."""
         return self._batch.car_configs

@@ -70,8 +70,11 @@ class SlipTargetVecEnv(PressureRateVecEnv):
 class SlipTargetPolicy(RatePolicy):
     """An SB3 model trained on slip-target actions, as a policy of the plain env."""
 
-    def __init__(self, model, slip_map: SlipTargetMap, obs_scale=None, history: int = 1):
-        super().__init__(model, 1.0, obs_scale, history)
+    has_memory = True  # the PI's integrators
+
+    def __init__(self, model, slip_map: SlipTargetMap, obs_scale=None, history: int = 1,
+                 env=None):
+        super().__init__(model, 1.0, obs_scale, history, env)
         self.slip_map = slip_map
 
     def env_action(self, rows, actions, starts):
@@ -100,9 +103,9 @@ class SlipTargetInterface:
         """The training VecEnv: ``venv`` taking slip-target actions."""
         return SlipTargetVecEnv(venv, self._map(), self.obs_scale, self.history)
 
-    def policy(self, model) -> SlipTargetPolicy:
-        """``model`` as a policy of the plain env."""
-        return SlipTargetPolicy(model, self._map(), self.obs_scale, self.history)
+    def policy(self, model, env=None) -> SlipTargetPolicy:
+        """``model`` as a policy of the plain env (made for ``env``: :class:`RatePolicy`)."""
+        return SlipTargetPolicy(model, self._map(), self.obs_scale, self.history, env)
 
     def to_dict(self) -> dict:
         scale = None if self.obs_scale is None else self.obs_scale.to_dict()

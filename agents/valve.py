@@ -36,8 +36,8 @@ class ValvePolicy(RatePolicy):
 
     action_mode = "valve"
 
-    def __init__(self, model, obs_scale=None, history: int = 1):
-        super().__init__(model, 1.0, obs_scale, history)
+    def __init__(self, model, obs_scale=None, history: int = 1, env=None):
+        super().__init__(model, 1.0, obs_scale, history, env)
 
     def env_action(self, rows, actions, starts):
         return _valves(actions)
@@ -55,9 +55,9 @@ class ValveInterface:
         """The training VecEnv: the valve-mode ``venv`` seen through this interface."""
         return ValveVecEnv(venv, self.obs_scale, self.history)
 
-    def policy(self, model) -> ValvePolicy:
-        """``model`` as a policy of a valve-mode env."""
-        return ValvePolicy(model, self.obs_scale, self.history)
+    def policy(self, model, env=None) -> ValvePolicy:
+        """``model`` as a policy of a valve-mode env (made for ``env``: :class:`RatePolicy`)."""
+        return ValvePolicy(model, self.obs_scale, self.history, env)
 
     def to_dict(self) -> dict:
         scale = None if self.obs_scale is None else self.obs_scale.to_dict()

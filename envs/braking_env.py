@@ -232,3 +232,15 @@ class QuarterCarBrakingEnv(gym.Env):
     def simulator(self):
         """The underlying :class:`envs.simulator.Simulator` (one car)."""
         return self._batch.sim
+
+    @property
+    def episodes(self) -> np.ndarray:
+        """int64 (1,): the episodes begun (resets) so far. With :attr:`observation_values`
+        it is how a policy made for this env tells where its stops begin
+        (:mod:`agents.episodes`)."""
+        return self._batch.episodes
+
+    @property
+    def observation_values(self) -> np.ndarray:
+        """float32 (1, 5): the observation last returned (by ``reset`` or ``step``)."""
+        return self._batch.observation_values

@@ -41,13 +41,13 @@ def run_profile(sim, pressures, theta=None):
 
 def stopping_distance(policy, env, seed: int = 0) -> float:
     """One episode of ``env`` (reset with ``seed``) driven by ``policy``'s deterministic
-    ``predict`` (reset first when it has a history); the distance at its end [m]."""
+    ``predict``, told the episode's start by ``episode_start``; the distance at its end
+    [m]."""
     obs, info = env.reset(seed=seed)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    done = False
+    done, start = False, np.ones(1, dtype=bool)
     while not done:
-        action, _ = policy.predict(obs, deterministic=True)
+        action, _ = policy.predict(obs, episode_start=start, deterministic=True)
+        start = np.zeros(1, dtype=bool)
         obs, _, terminated, truncated, info = env.step(action)
         done = terminated or truncated
     return info["distance"]
