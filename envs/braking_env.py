@@ -11,7 +11,7 @@ from .actions import action_space, action_value
 from .batch import BrakingBatch
 from .config import default_config, resolve_config
 from .readout import OBS_HIGH, OBS_LOW
-from .render import HUMAN_FPS, Renderer, frame_skip, render_metadata
+from .render import HUMAN_FPS, Renderer, display_backend, frame_skip, render_metadata
 
 
 class QuarterCarBrakingEnv(gym.Env):
@@ -160,6 +160,14 @@ class QuarterCarBrakingEnv(gym.Env):
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
+        if render_mode == "human" and display_backend() is None:
+            import matplotlib
+
+            gym.logger.warn(
+                f"render_mode='human' needs a display, and matplotlib's backend "
+                f"{matplotlib.get_backend()!r} cannot show a window: rendering 'rgb_array' "
+                f"frames instead (render() returns them)")
+            render_mode = "rgb_array"
         self.render_mode = render_mode
         self._base_config = resolve_config(config)
         self.config = self._base_config
@@ -170,6 +178,8 @@ class QuarterCarBrakingEnv(gym.Env):
         self._renderer = None
         if render_mode is not None:
             self._renderer = Renderer(self.config)
+        self._terminated = False  # the episode has ended: step() warns once
+        self._warned_after_end = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -181,12 +191,18 @@ class QuarterCarBrakingEnv(gym.Env):
             self._renderer.reconfigure(self.config)
             self._renderer.record(self._batch.info_values)
             self._steps = 0
+        self._terminated = False
         return self._batch.observation(0), self._batch.info(0)
 
     def step(self, action):
+        if self._terminated and not self._warned_after_end:
+            gym.logger.warn("step() called after the episode terminated (the car stopped): "
+                            "the car stays at rest; call reset() to start a new stop")
+            self._warned_after_end = True
         obs, reward, terminated, info = self._batch.step_one(
             action_value(self._batch.action_mode, action)
         )
+        self._terminated = terminated
         if self._renderer is not None:
             self._renderer.record(self._batch.info_values)
             self._steps += 1

@@ -2,10 +2,11 @@
 
     python -m envs [--v0 40] [--theta 1]
 
-Each model brakes from free rolling at ``v0`` on road ``theta`` with two constant
+Each built-in model (the seed paper's three on road ``theta``, the surface models on
+their first, dry preset) brakes from free rolling at ``v0`` with two constant
 pressures: "firm", the torque of mu = 0.6 (below the dry peaks at speed: the wheel turns
-until the peak falls below 0.6 as the car slows), and "full" (10000 psi: the wheel locks).
-Prints stopping distance, stopping time and peak slip.
+until the peak falls below 0.6 as the car slows), and "full" (the env's ``p_max``, 8000
+psi: the wheel locks). Prints stopping distance, stopping time and peak slip.
 """
 
 from __future__ import annotations
@@ -13,15 +14,26 @@ from __future__ import annotations
 import argparse
 import time
 
-from .friction import SEED_MODELS
+from .config import default_config
+from .friction import SEED_MODELS, SURFACE_MODELS, surfaces
 from .params import VehicleParams
 from .simulator import Simulator
 
+# Every built-in model with the road it brakes on: its surface preset, or None (theta).
+ROADS = {**{model: None for model in SEED_MODELS},
+         **{model: surfaces(model)[0] for model in SURFACE_MODELS}}
+
+
+def model_label(model: str) -> str:
+    """The table's name of ``model``'s run: the model, with its surface preset if any."""
+    return model if ROADS[model] is None else f"{model} ({ROADS[model]})"
+
 
 def braking_run(model: str, v0: float, theta: float, pressure: float) -> dict:
-    """Brake at constant ``pressure`` [psi] to the stop; returns the run's figures."""
+    """Brake at constant ``pressure`` [psi] to the stop on ``theta`` (a surface model: on
+    its preset of ``ROADS``); returns the run's figures."""
     sim = Simulator(model)
-    sim.reset(v0=v0, theta=theta)
+    sim.reset(v0=v0, theta=theta, surface=ROADS[model])
     peak_slip = 0.0
     while not sim.stopped[0]:
         sim.step(pressure)
@@ -48,7 +60,7 @@ COLUMNS = (
 )
 NUMBER_WIDTH = 8
 WIDTHS = (
-    max(len(COLUMNS[0][0]), *map(len, SEED_MODELS)),
+    max(len(COLUMNS[0][0]), *map(len, map(model_label, ROADS))),
     max(len(COLUMNS[1][0]), len("firm"), len("full")),
     *(max(len(header), NUMBER_WIDTH) for header, _, _ in COLUMNS[2:]),
 )
@@ -69,13 +81,13 @@ def main(argv=None) -> None:
     parser.add_argument("--theta", type=float, default=1.0, help="road: 1 dry, 2.5 wet, 4 icy")
     args = parser.parse_args(argv)
     vehicle = VehicleParams()
-    pressures = {"firm": vehicle.lock_pressure(0.6), "full": 10_000.0}
+    pressures = {"firm": vehicle.lock_pressure(0.6), "full": default_config()["p_max"]}
     print(f"Braking from {args.v0} m/s on theta = {args.theta} (stop at 0.5 m/s)")
     print(table_line([header for header, _, _ in COLUMNS]))
     t0 = time.perf_counter()
-    for model in SEED_MODELS:
+    for model in ROADS:
         for label, p in pressures.items():
             r = braking_run(model, args.v0, args.theta, p)
-            print(table_line([model, label, p, r["distance_m"], r["time_s"], r["peak_slip"]]),
-                  flush=True)
+            print(table_line([model_label(model), label, p, r["distance_m"], r["time_s"],
+                              r["peak_slip"]]), flush=True)
     print(f"({time.perf_counter() - t0:.1f} s, compilation included)")

@@ -584,6 +584,21 @@ class CarFrames(Sequence):
         return self._frames[i]
 
 
+def display_backend() -> str | None:
+    """The name of matplotlib's backend when it can show a window (``render_mode="human"``),
+    else None (no display: matplotlib falls back to a file backend such as Agg)."""
+    import matplotlib.pyplot as plt
+
+    backend = plt.get_backend()
+    try:
+        from matplotlib.backends import BackendFilter, backend_registry
+
+        names = backend_registry.list_builtin(BackendFilter.INTERACTIVE)
+    except ImportError:  # matplotlib < 3.9
+        from matplotlib.rcsetup import interactive_bk as names
+    return backend if backend.lower() in {b.lower() for b in names} else None
+
+
 def frame_skip(render_fps: float, fps: float) -> int:
     """Every how many frames at ``render_fps`` a video at about ``fps`` keeps (at least
     1); its true rate, ``render_fps / frame_skip``, plays the frames in real time."""

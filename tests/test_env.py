@@ -159,6 +159,20 @@ def test_episode_end_terminates_at_stop_speed_and_truncates_at_time_limit():
     assert rows[-1][3] and not rows[-1][2] and len(rows) - 1 == MAX_EPISODE_STEPS
 
 
+def test_stepping_after_the_stop_warns_once_and_the_car_stays_at_rest():
+    env = gym.make(ENV_ID, v0=5.0, theta=1.0)
+    rows = _episode(env, lambda o: np.array([0.0], np.float32))
+    assert rows[-1][2]
+    with pytest.warns(UserWarning, match="step\\(\\) called after the episode terminated"):
+        _, _, terminated, _, info = env.step(np.array([0.0], np.float32))
+    assert terminated and info["distance"] == rows[-1][4]["distance"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once: no second warning
+        env.step(np.array([0.0], np.float32))
+        env.reset(seed=1)
+        env.step(np.array([0.0], np.float32))
+
+
 def test_default_p_max_locks_every_model_and_road_in_range():
     p_max = default_config()["p_max"]
     for model in SEED_MODELS + SURFACE_MODELS:

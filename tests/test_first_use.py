@@ -109,7 +109,7 @@ def test_envs_table_headers_sit_over_their_columns(capsys):
     envs_demo.main(["--v0", "15"])
     lines = capsys.readouterr().out.splitlines()
     header, rows = lines[1], lines[2:-1]
-    assert len(rows) == 6
+    assert len(rows) == 2 * len(envs_demo.ROADS) == 10  # every built-in model, two runs
     head = _spans(header)
     assert len(head) == len(envs_demo.COLUMNS)
     for row in rows:

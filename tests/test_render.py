@@ -100,10 +100,23 @@ def test_render_fps_is_the_control_rate_and_checkers_pass():
     assert f"``HUMAN_FPS`` = {HUMAN_FPS} times" in type(env).__doc__
 
 
-def test_human_mode_shows_the_same_frame_in_a_window():
+def test_human_mode_without_a_display_warns_and_renders_frames():
     import matplotlib
 
-    matplotlib.use("Agg")  # headless: the window's figure is drawn off screen
+    matplotlib.use("Agg")  # no display
+    with pytest.warns(UserWarning, match="(?i)render_mode='human' needs a display.*'agg'"):
+        env = gym.make(ENV_ID, render_mode="human", **SHORT)
+    assert env.unwrapped.render_mode == "rgb_array"
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+
+
+def test_human_mode_shows_the_same_frame_in_a_window(monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")  # headless: the window's figure is drawn off screen,
+    monkeypatch.setattr("envs.braking_env.display_backend", lambda: "tkagg")  # as if shown
     env = gym.make(ENV_ID, render_mode="human", **SHORT)
     env.reset(seed=0)
     with warnings.catch_warnings():
