@@ -100,6 +100,8 @@ class QuarterCarBrakingEnv(gym.Env):
     * Termination: the vehicle reaches ``v_stop`` (0.5 m/s; slip is undefined at rest).
     * Truncation: the registered time limit, 6000 steps (30 s at 5 ms), longer than the
       slowest stop in the default range (a locked wheel on theta = 5 from 40 m/s).
+    * A ``step`` after termination leaves the car at rest and warns (once per env):
+      call ``reset``.
 
     ## Arguments
     ``gymnasium.make("QuarterCarBraking-v0", render_mode=None, **config)``; every key of
@@ -141,7 +143,8 @@ class QuarterCarBrakingEnv(gym.Env):
     theta; bars of slip against ``lock_slip``, of mu against mu_hat and of the pressure;
     a strip chart of the last second of slip, mu and mu_hat; :mod:`envs.render`) or
     ``"human"`` (the same frame in a matplotlib window, updated ``HUMAN_FPS`` = 50 times
-    per second of episode and never faster than real time). ``metadata["render_fps"]``
+    per second of episode and never faster than real time; without a display, a warning
+    and ``"rgb_array"`` instead). ``metadata["render_fps"]``
     is ``1/control_dt``: one frame per step, so that a recorder's video of every
     step (``gymnasium.wrappers.RecordVideo``) lasts as long as the episode.
 
