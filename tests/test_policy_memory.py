@@ -117,10 +117,11 @@ CARS = [{"theta": 1.0, "v0": 10.0}, {"theta": 1.2, "v0": 12.0},
 STEPS = 1200  # [periods] two stops or more of every car, ending at different steps
 
 
-def _native(policy_of, told: bool):
+def _native(policy_of, told: bool, config: dict | None = None):
     """The native vector env's actions over ``STEPS`` periods (NEXT_STEP autoreset), the
     policy told the starts or not; and each car's finished stops."""
-    env = gym.make_vec(ENV_ID, num_envs=len(CARS), cars=CARS, friction_model="lugre_dynamic")
+    env = gym.make_vec(ENV_ID, num_envs=len(CARS), cars=CARS, friction_model="lugre_dynamic",
+                       **(config or {}))
     policy = policy_of(env)
     obs, _ = env.reset(seed=3)
     start = finished = np.ones(len(CARS), dtype=bool)
@@ -135,9 +136,10 @@ def _native(policy_of, told: bool):
     return np.array(actions), stops
 
 
-def _sb3(policy_of, told: bool):
+def _sb3(policy_of, told: bool, config: dict | None = None):
     """The same through the SB3 adapter (SAME_STEP autoreset)."""
-    env = make_sb3_vec_env(len(CARS), seed=3, cars=CARS, friction_model="lugre_dynamic")
+    env = make_sb3_vec_env(len(CARS), seed=3, cars=CARS, friction_model="lugre_dynamic",
+                           **(config or {}))
     policy = policy_of(env)
     obs = env.reset()
     start = np.ones(len(CARS), dtype=bool)
@@ -150,21 +152,14 @@ def _sb3(policy_of, told: bool):
     return np.array(actions), stops
 
 
-BATCH_POLICIES = {
-    "peak_seeking": lambda env: make_controller("peak_seeking", env),
-    "rule_based": lambda env: make_controller("rule_based", env),
-    "peak_tracking_oracle": lambda env: make_controller("peak_tracking_oracle", env),
-    "shipped ppo": lambda env: load_pretrained("ppo", env=env),
-}
-
-
 @pytest.mark.parametrize("front_end", [_native, _sb3], ids=["native", "sb3"])
-@pytest.mark.parametrize("name", list(BATCH_POLICIES))
-def test_each_row_of_a_batch_starts_its_own_stops(front_end, name):
+@pytest.mark.parametrize("config, make_policy", [p[1:] for p in POLICIES],
+                         ids=[p[0] for p in POLICIES])
+def test_each_row_of_a_batch_starts_its_own_stops(front_end, config, make_policy):
     """Made for the vector env, a policy in a plain loop acts as one told the starts by
     ``episode_start`` (SB3's convention), which clears each row's memory alone."""
-    plain, stops = front_end(BATCH_POLICIES[name], told=False)
-    told, _ = front_end(BATCH_POLICIES[name], told=True)
+    plain, stops = front_end(make_policy, told=False, config=config)
+    told, _ = front_end(make_policy, told=True, config=config)
     assert np.all(stops >= 2) and len(set(stops.tolist())) > 1  # staggered autoresets
     assert np.array_equal(plain, told)
 
@@ -173,7 +168,7 @@ def test_a_batch_row_drives_its_stops_as_a_fresh_single_env_controller():
     """Row ``i`` of the native vector env seeded ``S`` reproduces a single env of its own
     config seeded ``S + i``, stop after stop; a reused controller on the batch acts on each
     of its stops as a fresh controller of that single env."""
-    plain, stops = _native(BATCH_POLICIES["peak_seeking"], told=False)
+    plain, stops = _native(lambda env: make_controller("peak_seeking", env), told=False)
     for i, car in enumerate(CARS):
         env = gym.make(ENV_ID, friction_model="lugre_dynamic", **car)
         obs, _ = env.reset(seed=3 + i)
