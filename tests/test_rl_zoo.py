@@ -1,5 +1,7 @@
 """rl-baselines3-zoo: ``train/hyperparams/zoo/*.yml`` agree with the project's files and
-train from zoo's command line in a fresh subprocess."""
+train from zoo's command line in a fresh subprocess. zoo/ppo.yml mirrors the rate-action
+setup (experiments/ppo_rate.yml): the default PPO setup's residual actions, like
+recurrent_ppo.yml's, have no zoo wrapper."""
 
 import subprocess
 import sys
@@ -13,6 +15,8 @@ ZOO_DIR = HYPERPARAMS_DIR / "zoo"
 # the algorithms with a zoo file: recurrent_ppo.yml's residual actions have no zoo wrapper
 # (the zoo files' is the rate interface's)
 ZOO_ALGOS = tuple(a for a in ALGOS if a != "recurrent_ppo")
+# the project's file each zoo file mirrors
+MIRRORED = {"ppo": HYPERPARAMS_DIR / "experiments" / "ppo_rate.yml"}
 # keys of train/hyperparams/*.yml that only python -m train train reads (train.train)
 PROJECT_ONLY = {"max_pressure_step", "scale_observations", "obs_history", "warm_start"}
 # keys of the zoo files that the project's files express otherwise (or not at all)
@@ -24,7 +28,7 @@ LEFT_OUT = {"scale_observations", "warm_start"}
 
 
 def _tables(algo: str) -> tuple[dict, dict]:
-    ours = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())
+    ours = yaml.safe_load(MIRRORED.get(algo, HYPERPARAMS_DIR / f"{algo}.yml").read_text())
     zoo = yaml.safe_load((ZOO_DIR / f"{algo}.yml").read_text())
     return ours, zoo
 

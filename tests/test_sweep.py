@@ -241,18 +241,30 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+# docs/cluster.md's recipe as this machine runs it (tests/test_cluster.py checks the two
+# agree): the cluster's token (here in RAY_AUTH_TOKEN), `ray start` with the recipe's head
+# options and this machine's own (a port that is free, the loopback address, two CPUs,
+# Ray's files in a short folder, no dashboard), the sweep with --address auto, and the
+# head stopped at the end
+HEAD_OPTIONS = ["--head", "--port={port}"]
+HERE_OPTIONS = ["--block", "--node-ip-address=127.0.0.1", "--num-cpus=2", "--temp-dir={temp}",
+                "--include-dashboard=false", "--disable-usage-stats"]
+SWEEP_ADDRESS = "auto"
+
+
 @pytest.mark.slow
 def test_sweep_joins_a_ray_head_started_here(tmp_path):
     token, port = secrets.token_hex(32), _free_port()
-    temp = tempfile.mkdtemp(prefix="rayh-")  # short: Ray's socket paths
+    short = tempfile.mkdtemp(prefix="rayh-")  # short: Ray's socket paths
+    temp = os.path.join(short, "ray")  # RAY_TMPDIR/ray: where --address auto looks
     home = tmp_path / "home"
     home.mkdir()
+    env = {**_env(home, token), "RAY_TMPDIR": short}
+    options = [o.format(port=port, temp=temp) for o in HEAD_OPTIONS + HERE_OPTIONS]
     head = subprocess.Popen(
         # Ray's command line on this interpreter: the head's workers run the tested code
-        [sys.executable, "-m", "ray.scripts.scripts", "start", "--head", "--block",
-         "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2", f"--temp-dir={temp}",
-         "--include-dashboard=false", "--disable-usage-stats"],
-        env=_env(home, token), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        [sys.executable, "-m", "ray.scripts.scripts", "start", *options],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
         start_new_session=True, cwd=tempfile.gettempdir())
     try:
         config, out = SMOKE, tmp_path / "sweep"
@@ -261,10 +273,10 @@ def test_sweep_joins_a_ray_head_started_here(tmp_path):
                 break
             time.sleep(0.5)
         result = _sweep(["--config", str(config), "--out", str(out), "--address",
-                         f"127.0.0.1:{port}"], _env(home, token))
+                         SWEEP_ADDRESS], env)
         print(result.stderr.replace("\r", "\n"))
         assert result.returncode == 0, result.stderr
-        assert any(f"joined the cluster at 127.0.0.1:{port}" in ln
+        assert any(f"joined the cluster at {SWEEP_ADDRESS}" in ln and "1 node, 2 CPUs" in ln
                    for ln in _progress_lines(result.stderr))
         _check_sweep_folder(out)
         assert not (out / "ray" / "tmp").exists()  # the cluster keeps its own session files
@@ -281,4 +293,4 @@ def test_sweep_joins_a_ray_head_started_here(tmp_path):
             os.killpg(head.pid, signal.SIGKILL)  # anything of the head's left over
         except ProcessLookupError:
             pass
-        shutil.rmtree(temp, ignore_errors=True)
+        shutil.rmtree(short, ignore_errors=True)

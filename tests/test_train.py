@@ -16,7 +16,7 @@ from train.train import LinearSchedule, load_hyperparams, schedules, train
 
 TINY = """
 QuarterCarBraking-v0:
-  n_envs: 12
+  n_envs: 20
   policy: MlpPolicy
   env_kwargs: {reward_energy_weight: 1.0}
   max_pressure_step: 0.05
@@ -24,7 +24,7 @@ QuarterCarBraking-v0:
   obs_history: 2
   warm_start: {controller: slip_tracking, steps: 50, epochs: 1}
   n_steps: 32
-  batch_size: 96
+  batch_size: 160
   n_epochs: 2
   learning_rate: lin_3.0e-4
   policy_kwargs: {net_arch: [16, 16]}

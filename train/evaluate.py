@@ -3,6 +3,7 @@ best stop with the slip held at most ``lock_slip``; the unconstrained, possibly 
 ideal beside it), lock-up, and the observer's accuracy inside the closed loop.
 
     python -m train evaluate --policy slip_tracking rule_based --suite standard --out DIR
+        [--overwrite] [--no-plots] [--videos] [--action-mode valve] [--seed 0]
 
 ``--policy`` takes controller names (``agents.CONTROLLERS``) or paths of saved SB3 models
 (``.zip``); ``--action-mode`` runs the suite in another of the env's action modes
@@ -16,9 +17,11 @@ surface (:func:`observer_by_surface`: ``DIR/observer.csv`` and a table in
 ``summary.md``); with ``--videos`` a real-time video of every episode beside the traces
 (``DIR/traces/<scenario>/<policy>.mp4``, a ``/`` in the policy's name made ``_``: the
 env's ``rgb_array`` frames at about ``VIDEO_FPS`` a second, :class:`EpisodeVideo`).
-Prints the tables of ``summary.md`` (stdout). Its phases (compiling the friction models'
-kernels, the episodes, the figures) announce themselves on stderr, the episodes and the
-figures with progress bars (:mod:`train.progress`).
+Prints the tables of ``summary.md`` (stdout). A non-empty ``DIR`` is refused unless
+``--overwrite``, which first removes these files and ``traces/`` (other files stay), so
+that no figure or table of an earlier evaluation stays beside the new ones. Its phases
+(compiling the friction models' kernels, the episodes, the figures) announce themselves
+on stderr, the episodes and the figures with progress bars (:mod:`train.progress`).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from agents.pretrained import as_env_policy, load_pretrained, load_sb3_model, pr
 from envs.render import Mp4Writer, frame_skip
 
 from . import check_torch_threads, progress
+from .cli import prepare_out
 from .scenarios import Scenario, get_suite, ideal_distance, locked_ideal_distance
 
 RESULT_COLUMNS = (
@@ -352,11 +356,15 @@ def in_action_mode(scenarios: list[Scenario], action_mode: str) -> list[Scenario
 @progress.timed
 def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
              plots: bool = True, videos: bool = False,
-             action_mode: str = "pressure", torch_threads: int = 1) -> list[dict]:
+             action_mode: str = "pressure", torch_threads: int = 1,
+             overwrite: bool = False) -> list[dict]:
     """Run every policy on every scenario of ``suite`` in ``action_mode``
     (:func:`in_action_mode`); write the files (module doc), the videos too with
     ``videos``. Learned policies run on ``torch_threads`` CPU threads (1: the fastest
-    for these small networks, one step at a time; more contend for the cores)."""
+    for these small networks, one step at a time; more contend for the cores). A
+    non-empty ``out`` is refused unless ``overwrite``, which first removes an earlier
+    evaluation's files there (:func:`train.cli.prepare_out`)."""
+    out = prepare_out(out, "evaluate", overwrite=overwrite)
     check_torch_threads(torch_threads)
     scenarios = in_action_mode(get_suite(suite), action_mode)
     learned = {p: load_policy(p, None) for p in policies if p not in CONTROLLERS}

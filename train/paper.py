@@ -1,6 +1,6 @@
 """Reproduce the seed paper's observer simulations (docs/model.md section 5; seed Figs 2-10).
 
-    python -m train paper --out DIR [--quick] [--seed 0] [--models m1 m2 ...]
+    python -m train paper --out DIR [--overwrite] [--quick] [--seed 0] [--models m1 m2 ...]
 
 Scenarios
     Each friction model (``lugre_dynamic``, ``lugre_pseudo_static``, ``parameter_based``, the
@@ -59,7 +59,9 @@ Output in DIR
     mu_hat for theta 1, 2, 4 stacked, like seed Figs 5, 7, 9), ``traces/<scenario>.npz``
     (every signal at the control rate), ``convergence.csv``, ``convergence.md`` and
     ``run.json`` (arguments, seed, package version). Each scenario's files are written as
-    soon as it finishes, so an interrupted run keeps what it completed.
+    soon as it finishes, so an interrupted run keeps what it completed. A non-empty DIR
+    is refused unless ``--overwrite``, which first removes these files (the figures
+    those its ``run.json`` names) and ``traces/``; other files stay.
 """
 
 from __future__ import annotations
@@ -80,6 +82,8 @@ from envs.friction import FRICTION_MODELS, SEED_MODELS, FrictionModel, make_fric
 from envs.params import VehicleParams
 from envs.simulator import Simulator
 from observer.params import ObserverParams
+
+from .cli import prepare_out
 
 MODELS = SEED_MODELS  # the default; any registered model may be given
 # Parameters that make a model the seed's where the package's default departs from it.
@@ -487,13 +491,16 @@ def write_run_info(out: Path, quick: bool, seed: int, runs: list[Scenario],
     (out / "run.json").write_text(json.dumps(info, indent=2))
 
 
-def reproduce(out: Path, quick: bool = False, seed: int = 0, models=MODELS) -> list[dict]:
+def reproduce(out: Path, quick: bool = False, seed: int = 0, models=MODELS,
+              overwrite: bool = False) -> list[dict]:
     """Run every scenario (``quick``: one model, theta = 1, 1 s; ``seed``: the noisy
     run's generator; ``models``: registered friction model names, :func:`scenarios`),
     writing its figure, trace and table row into ``out`` as it finishes; print the
-    convergence table and return its rows."""
+    convergence table and return its rows. A non-empty ``out`` is refused unless
+    ``overwrite``, which first removes an earlier run's files there
+    (:func:`train.cli.prepare_out`)."""
+    out = prepare_out(out, "paper", overwrite=overwrite)
     runs = scenarios(quick, models)
-    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_run_info(out, quick, seed, runs, models)
     rows: list[dict] = []

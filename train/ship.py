@@ -1,6 +1,6 @@
 """Ship a trained model as a package policy, with its card.
 
-    python -m train.ship runs/ppo_s0/final_model.zip --name ppo
+    python -m train.ship runs/ppo_s0/final_model.zip --name ppo [--overwrite]
         --command "python -m train train --algo ppo --seed 0 --timesteps 3000000 --out runs/ppo_s0"
 
 Copies the model to ``agents/policies/<name>.zip`` and writes ``<name>.json``: the
@@ -8,25 +8,50 @@ algorithm, the command that reproduces it, its training steps and wall-clock tim
 the run folder's ``run.json`` and ``timing.json`` when present), the env's action mode
 its actions are for, and its standard-suite figures measured here (in that mode): per
 friction model mean and worst distance ratio and locked fraction, and the stopping
-distance of every scenario (tests recompute one of them).
+distance of every scenario (tests recompute one of them). A shipped policy of that name
+is replaced only with ``--overwrite``.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import shutil
 import sys
 import tempfile
 from pathlib import Path
 
-from agents.pretrained import POLICIES_DIR
+from .cli import MissingExtraError, require_extras
 
-from .evaluate import evaluate, load_policy, summarize
+# agents and train.evaluate (the env, torch) are imported when a model is shipped, after
+# the command's arguments are checked
 
 
-def ship(model: Path, name: str, command: str) -> dict:
-    """Copy ``model`` into the package as ``name`` and write its card; returns the card."""
+def policies_dir() -> Path:
+    """``agents.pretrained.POLICIES_DIR``, found without importing ``agents``."""
+    return Path(importlib.util.find_spec("agents").origin).parent / "policies"
+
+
+def check_name(name: str, overwrite: bool = False) -> None:
+    """A ``ValueError`` in one line when a shipped policy ``name`` exists, unless
+    ``overwrite``."""
+    taken = [p.name for p in (policies_dir() / f"{name}.zip", policies_dir() / f"{name}.json")
+             if p.exists()]
+    if taken and not overwrite:
+        raise ValueError(f"--name {name!r}: the package ships a policy of that name already "
+                         f"({', '.join(taken)} in {policies_dir()}); give --overwrite to "
+                         "replace it, or another name")
+
+
+def ship(model: Path, name: str, command: str, overwrite: bool = False) -> dict:
+    """Copy ``model`` into the package as ``name`` and write its card; returns the card.
+    An existing shipped policy ``name`` is replaced only with ``overwrite``."""
+    check_name(name, overwrite)
+    from agents.pretrained import POLICIES_DIR
+
+    from .evaluate import evaluate, load_policy, summarize
+
     if not model.is_file():
         raise ValueError(f"model {str(model)!r} does not exist")
     policy = load_policy(str(model), None)
@@ -60,10 +85,14 @@ def main(argv=None) -> int:
     parser.add_argument("model", type=Path)
     parser.add_argument("--name", required=True)
     parser.add_argument("--command", required=True, help="the command that trained it")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the shipped policy of that name (its .zip and .json)")
     args = parser.parse_args(argv)
     try:
-        card = ship(args.model, args.name, args.command)
-    except ValueError as err:
+        check_name(args.name, args.overwrite)
+        require_extras("rl", what="python -m train.ship")
+        card = ship(args.model, args.name, args.command, args.overwrite)
+    except (ValueError, MissingExtraError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(json.dumps(card["standard_suite"], indent=2))

@@ -1,7 +1,7 @@
 """The seed study: several training runs of one setup against the baselines.
 
     python -m train.study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study
-        [--checkpoint final] [--suite standard] [--baselines slip_tracking ...]
+        [--checkpoint final] [--suite standard] [--baselines slip_tracking ...] [--overwrite]
     python -m train.study --sweep runs/sweep [--sweep-config c0] --out runs/study
 
 ``--sweep`` takes the run folders of a sweep's finished trials (``python -m train sweep``;
@@ -12,7 +12,9 @@ Evaluates each run's model (``final_model.zip`` by default: no selection on any
 evaluation) and the baselines with :func:`train.evaluate.evaluate` into ``OUT`` (its
 files, plots included), then writes ``OUT/seeds.md`` and ``OUT/seeds.json``: per friction
 model, the mean distance ratio of every run, their mean and spread (sample standard
-deviation) and the worst episode over all runs, beside the baselines' figures.
+deviation) and the worst episode over all runs, beside the baselines' figures. A
+non-empty ``OUT`` is refused unless ``--overwrite``, which first removes these files
+(the evaluation's and the seed table's) there; other files stay.
 """
 
 from __future__ import annotations
@@ -24,8 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .evaluate import evaluate, unique_labels
+from .cli import MissingExtraError, overwrite_help, prepare_out, require_extras
 from .sweep_report import sweep_runs
+
+# train.evaluate (the env, torch) is imported when the study runs, after its --out is checked
 
 CHECKPOINTS = {"final": "final_model.zip", "best": "best/best_model.zip"}
 BASELINES = ("slip_tracking", "rule_based", "full_pressure")
@@ -67,8 +71,12 @@ def seed_markdown(table: dict, baselines: list[str]) -> str:
 
 
 def study(runs: list[Path], out: Path, checkpoint: str = "final", suite: str = "standard",
-          baselines=BASELINES) -> dict:
-    """Run the study (module docstring); returns the seed table."""
+          baselines=BASELINES, overwrite: bool = False) -> dict:
+    """Run the study (module docstring); returns the seed table. A non-empty ``out`` is
+    refused unless ``overwrite`` (:func:`train.cli.prepare_out`)."""
+    from .evaluate import evaluate, unique_labels
+
+    out = prepare_out(out, "study", overwrite=overwrite)
     if checkpoint not in CHECKPOINTS:
         raise ValueError(f"unknown checkpoint {checkpoint!r}; valid: {sorted(CHECKPOINTS)}")
     models = [Path(r) / CHECKPOINTS[checkpoint] for r in runs]
@@ -76,7 +84,7 @@ def study(runs: list[Path], out: Path, checkpoint: str = "final", suite: str = "
         if not path.is_file():
             raise ValueError(f"{str(path)!r} does not exist")
     specs = [str(p) for p in models]
-    rows = evaluate(specs + list(baselines), suite, out)
+    rows = evaluate(specs + list(baselines), suite, out, overwrite=True)  # its own files
     labels = unique_labels(specs + list(baselines))[: len(specs)]
     table = seed_table(rows, labels, list(baselines))
     (out / "seeds.json").write_text(json.dumps({"runs": [str(r) for r in runs],
@@ -97,7 +105,9 @@ def main(argv=None) -> int:
     runs.add_argument("--sweep", type=Path, help="a sweep folder (python -m train sweep)")
     parser.add_argument("--sweep-config",
                         help="the sweep's configuration to study (c0, ...; default: its only one)")
-    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--out", type=Path, required=True,
+                        help="output folder (refused when not empty, unless --overwrite)")
+    parser.add_argument("--overwrite", action="store_true", help=overwrite_help("study"))
     parser.add_argument("--checkpoint", default="final", choices=sorted(CHECKPOINTS))
     parser.add_argument("--suite", default="standard")
     parser.add_argument("--baselines", nargs="*", default=list(BASELINES))
@@ -105,11 +115,17 @@ def main(argv=None) -> int:
     if args.sweep_config is not None and args.sweep is None:
         parser.error("--sweep-config needs --sweep")
     try:
+        prepare_out(args.out, "study", overwrite=args.overwrite)
+        require_extras("rl", what="python -m train.study")
         runs = args.runs or sweep_runs(args.sweep, args.sweep_config)
-        study(runs, args.out, args.checkpoint, args.suite, args.baselines)
-    except ValueError as err:
+        study(runs, args.out, args.checkpoint, args.suite, args.baselines, args.overwrite)
+    except (ValueError, MissingExtraError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"interrupted: {args.out}/results.csv holds the episodes finished so far",
+              file=sys.stderr)
+        return 130
     return 0
 
 

@@ -2,7 +2,7 @@
 
     python -m train sweep --config train/sweeps/seeds.yml --out runs/sweep
         [--address HOST:PORT | auto] [--cpus-per-trial 1] [--max-concurrent N]
-        [--max-failures 1] [--resume] [--verbose]
+        [--max-failures 1] [--resume | --overwrite] [--verbose]
 
 Each trial is one :func:`train.train.train` run in ``OUT/runs/<trial>/`` (run.json,
 checkpoints, TensorBoard logs, final model), evaluated at its end with
@@ -11,19 +11,21 @@ its metric is the mean distance ratio over the suite's episodes. The trial's pha
 messages go to ``OUT/trials/<trial>.log``, its record to ``OUT/trials/<trial>.json``.
 The sweep writes ``OUT/sweep.csv`` and ``OUT/sweep.md`` (:mod:`train.sweep_report`) as
 trials finish, and keeps a copy of its sweep file in ``OUT/sweep.yml`` and the command
-that started it in ``OUT/sweep.json``.
+that started it in ``OUT/sweep.json``. A non-empty ``OUT`` is refused unless ``resume``
+or ``overwrite``, which first removes an earlier sweep's files and folders there (other
+files stay).
 
 Without ``address`` Ray starts inside the command (dashboard off) with its session files
 under ``OUT/ray/tmp``; with one, the command joins that cluster, whose machines must all
-see ``OUT`` (a shared filesystem) and have the project installed. Ray Tune's experiment
-state lives in ``OUT/ray/tune``. A trial that crashes is retried (``max_failures``) from
-the newest checkpoint in its run folder; ``resume`` continues a sweep whose driver
-stopped, without redoing the trials that have a record, with the ``max_concurrent`` and
-``max_failures`` it started with (Ray Tune keeps them with the experiment). The console
-shows one line per finished trial and a bar counting running, finished and failed
-trials; Ray's own tables only with ``verbose``.
+see ``OUT`` (a shared filesystem) and have the project installed (docs/cluster.md). Ray
+Tune's experiment state lives in ``OUT/ray/tune``. A trial that crashes is retried
+(``max_failures``) from the newest checkpoint in its run folder; ``resume`` continues a
+sweep whose driver stopped, without redoing the trials that have a record, with the
+``max_concurrent`` and ``max_failures`` it started with (Ray Tune keeps them with the
+experiment). The console shows one line per finished trial and a bar counting running,
+finished and failed trials; Ray's own tables only with ``verbose``.
 
-Ray is imported only when a sweep runs (``pip install -e ".[sweep]"``).
+Ray is imported only when a sweep runs (``pip install "abs-smo-gym[sweep]"``).
 """
 
 from __future__ import annotations
@@ -41,7 +43,6 @@ import sys
 import tempfile
 import time
 import traceback
-import zipfile
 from importlib.metadata import version
 from pathlib import Path
 
@@ -49,6 +50,8 @@ import numpy as np
 import yaml
 
 from . import progress
+from .checkpoints import complete_model, latest_checkpoint
+from .cli import prepare_out, sweep_unstarted
 from .sweep_config import (
     TRIAL_INDEX,
     SweepSpec,
@@ -94,40 +97,18 @@ class TrialName:
         return trial_of(trial.config, self.sweep_raw)["name"]
 
 
-def _complete_model(path: Path) -> bool:
-    """Whether ``path`` is a whole SB3 model zip: one torn by a crash mid-write can still
-    look like a zip (the torch archive inside it ends like one) but lacks SB3's entries."""
-    try:
-        with zipfile.ZipFile(path) as archive:
-            return {"data", "policy.pth"} <= set(archive.namelist())
-    except (zipfile.BadZipFile, OSError):
-        return False
-
-
-def latest_checkpoint(run_dir: Path) -> Path | None:
-    """The newest complete checkpoint of a run folder."""
-    def steps(p: Path) -> int:
-        return int(p.stem.split("_")[1])
-
-    for path in sorted(Path(run_dir).glob("checkpoints/model_*_steps.zip"), key=steps,
-                       reverse=True):
-        if _complete_model(path):
-            return path
-    return None
-
-
 def _train_run(trial: dict, out: Path, torch_threads: int) -> str:
     """Train (or continue) the trial's run folder; says what it did."""
     from envs import ENV_ID
 
-    from .train import train
+    from .train import OFF_POLICY, train
 
     run_dir = out / "runs" / trial["name"]
-    if (run_dir / "timing.json").is_file() and _complete_model(run_dir / "final_model.zip"):
+    if (run_dir / "timing.json").is_file() and complete_model(run_dir / "final_model.zip"):
         return "training had finished"
     config = out / "trials" / f"{trial['name']}.yml"
     config.write_text(yaml.safe_dump({ENV_ID: trial_hyperparams(trial)}, sort_keys=False))
-    checkpoint = latest_checkpoint(run_dir)
+    checkpoint = latest_checkpoint(run_dir, replay_buffer=trial["algo"] in OFF_POLICY)
     if checkpoint is not None:
         print(f"resuming from {checkpoint.relative_to(out)}", flush=True)
     train(trial["algo"], trial["seed"], trial["timesteps"], run_dir, config=config,
@@ -160,7 +141,8 @@ def run_trial(config: dict, runtime: dict) -> None:
 
             final = out / "runs" / trial["name"] / "final_model.zip"
             rows = evaluate([str(final)], trial["suite"],
-                            out / "runs" / trial["name"] / "validation", plots=False)
+                            out / "runs" / trial["name"] / "validation", plots=False,
+                            overwrite=True)  # a retried trial's own earlier files
         except BaseException:
             traceback.print_exc()
             raise
@@ -390,8 +372,14 @@ def _tuner(spec: SweepSpec, out: Path, trainable, resume: bool, max_concurrent, 
     )
 
 
-def _prepare(config: Path | None, out: Path, resume: bool, options: dict) -> SweepSpec:
-    """Validate the sweep file and the folder before anything starts; keep the file."""
+def _prepare(config: Path | None, out: Path, resume: bool, overwrite: bool,
+             options: dict) -> SweepSpec:
+    """Validate the sweep file and the folder before anything starts; keep the file. A
+    non-empty ``out`` is refused unless ``resume`` or ``overwrite``
+    (:func:`train.cli.prepare_out`); a folder that a start which failed before Ray Tune
+    ran left (:func:`train.cli.sweep_unstarted`) is reused."""
+    prepare_out(out, "sweep", overwrite=overwrite or (not resume and sweep_unstarted(out)),
+                resume=resume, resume_hint="--resume to continue its sweep")
     stored = out / "sweep.yml"
     if resume:
         if not stored.is_file():
@@ -407,12 +395,6 @@ def _prepare(config: Path | None, out: Path, resume: bool, options: dict) -> Swe
     if config is None:
         raise ValueError("--config is required (unless --resume)")
     spec = load_sweep(config)
-    # a folder left by a start that failed before Ray Tune ran (no OUT/ray/tune) is reused
-    unstarted = {"sweep.yml", "sweep.json", "ray"}
-    if out.exists() and (not out.is_dir() or (out / "ray" / EXPERIMENT).exists()
-                         or any(p.name not in unstarted for p in out.iterdir())):
-        raise ValueError(f"--out {str(out)!r} is not an empty folder; give --resume to continue "
-                         "its sweep, or another folder")
     out.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(config, stored)
     (out / "sweep.json").write_text(json.dumps({
@@ -441,8 +423,10 @@ def _header(spec: SweepSpec) -> str:
 @progress.timed
 def sweep(config: Path | None, out: Path, address: str | None = None, cpus_per_trial: int = 1,
           max_concurrent: int | None = None, max_failures: int = 1, resume: bool = False,
-          verbose: bool = False) -> list[dict]:
-    """Run (or resume) a sweep (module docstring); returns the trial records."""
+          verbose: bool = False, overwrite: bool = False) -> list[dict]:
+    """Run (or resume) a sweep (module docstring); returns the trial records. A non-empty
+    ``out`` is refused unless ``resume`` or ``overwrite``, which first removes an earlier
+    sweep's files there (:func:`_prepare`)."""
     if cpus_per_trial < 1:
         raise ValueError(f"--cpus-per-trial must be >= 1, got {cpus_per_trial}")
     if max_concurrent is not None and max_concurrent < 1:
@@ -450,13 +434,14 @@ def sweep(config: Path | None, out: Path, address: str | None = None, cpus_per_t
     if max_failures < 0:
         raise ValueError(f"--max-failures must be >= 0, got {max_failures}")
     out = Path(out).resolve()
-    spec = _prepare(config, out, resume, {"max_concurrent": max_concurrent,
-                                          "max_failures": max_failures})
+    spec = _prepare(config, out, resume, overwrite, {"max_concurrent": max_concurrent,
+                                                     "max_failures": max_failures})
     try:
         import ray  # noqa: F401
         from ray import tune
     except ImportError:
-        raise ValueError("the sweep command needs Ray Tune: pip install -e \".[sweep]\"") from None
+        raise ValueError("the sweep command needs Ray Tune: pip install "
+                         "\"abs-smo-gym[sweep]\"") from None
     header = _header(spec)
     before = {r["name"] for r in read_records(out) if r["status"] == "finished"}
     earlier = f", {len(before)} finished before" if before else ""

@@ -228,10 +228,10 @@ def _space(source: str, raw: dict, algos) -> dict:
 def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
     """Validate the mapping of a sweep file (module docstring); ``ValueError`` names the
     file (``source``) and the key."""
-    from envs.friction import FRICTION_MODELS, SEED_MODELS
+    from envs.friction import FRICTION_MODELS
 
     from .scenarios import SUITES
-    from .train import ALGOS, load_hyperparams
+    from .train import ALGOS, TRAINING_MODELS, load_hyperparams
 
     if not isinstance(raw, dict):
         raise ValueError(f"{source}: a sweep file is a mapping of keys {list(SWEEP_KEYS)}")
@@ -262,7 +262,7 @@ def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
     suite = raw.get("suite", "standard")
     if suite not in SUITES:
         _fail(source, "suite", f"unknown suite {suite!r}; valid: {sorted(SUITES)}")
-    models = _values(source, "models", raw.get("models", list(SEED_MODELS)))
+    models = _values(source, "models", raw.get("models", list(TRAINING_MODELS)))
     for m in models:
         if m not in FRICTION_MODELS:
             _fail(source, "models",
@@ -311,7 +311,7 @@ def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
                 _fail(source, key, "only with search: optuna")
     for key in ("checkpoint_freq", "eval_freq"):
         _int(source, key, raw.get(key, 100_000), 1)
-    return SweepSpec(
+    spec = SweepSpec(
         source=source, raw=raw, algos=tuple(algos), timesteps=timesteps, suite=suite,
         hyperparams=hyperparams, env_kwargs=env_kwargs, models=tuple(models),
         checkpoint_freq=raw.get("checkpoint_freq", 100_000),
@@ -319,6 +319,24 @@ def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
         grid_env_kwargs=grid_env, grid_hyperparams=grid_hp, search=search,
         num_samples=num_samples, space=space,
     )
+    _check_cars(spec)
+    return spec
+
+
+def _check_cars(spec: SweepSpec) -> None:
+    """Every configuration's ``n_envs`` splits evenly over its training groups
+    (:func:`train.train.check_n_envs`): the grid's configurations, or a search's base
+    (a sampled ``n_envs`` is checked when its trial starts)."""
+    from .train import check_n_envs, training_groups
+
+    trials = grid_trials(spec) if spec.search is None else [search_trial(spec, {})]
+    for trial in {t["config"]: t for t in trials}.values():
+        groups = len(training_groups(trial["models"], {}))
+        n_envs = trial_hyperparams(trial).get("n_envs", groups)
+        where = (f"{spec.source}: the search's base entry" if spec.search else
+                 f"{spec.source}: {trial['config']}"
+                 + (f" ({trial['settings']})" if trial["settings"] != "(base)" else ""))
+        check_n_envs(n_envs, groups, where)
 
 
 def load_sweep(path: Path) -> SweepSpec:

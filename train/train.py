@@ -11,12 +11,18 @@ groups of cars: every friction model in ``--models`` (default: the five built-in
 (1, 4) with 3 % wheel-speed noise}
 (the surface models: {a preset drawn per episode, a grippy-to-slippery and a
 slippery-to-grippy change, a drawn preset with 3 % noise}: :func:`surface_roads`),
-speeds v0 in (20, 40) m/s. The run folder keeps ``run.json`` (arguments, hyperparameters,
-groups, command line, package version), TensorBoard logs (``tb/``), checkpoints every
-``--checkpoint-freq`` steps (``checkpoints/``; an interruption loses at most one
-interval), the best model of the periodic evaluation (``best/best_model.zip``) and
-``final_model.zip``, and ``timing.json`` (wall-clock time and steps per second of this
-session's training). ``--resume`` continues a checkpoint's step count to ``--timesteps``.
+speeds v0 in (20, 40) m/s. ``n_envs`` (the cars) must split evenly over the groups
+(:func:`check_n_envs`; absent: one car a group). The run folder keeps ``run.json``
+(arguments, hyperparameters, groups, command line, package version), TensorBoard logs
+(``tb/``), checkpoints every ``--checkpoint-freq`` steps (``checkpoints/``,
+:mod:`train.checkpoints`), the best model of the periodic evaluations every
+``--eval-freq`` steps (``best/best_model.zip``, written from the first of them on: a run
+shorter than ``--eval-freq`` has none) and ``final_model.zip``, and ``timing.json``
+(wall-clock time and steps per second of this session's training). An interrupt
+(Ctrl-C) saves a checkpoint of the steps done, so that nothing but the collection under
+way is lost. ``--resume`` (a checkpoint, or a run folder: its newest complete one)
+continues a checkpoint's step count to ``--timesteps``; a non-empty ``--out`` is refused
+unless ``--resume`` or ``--overwrite`` (:func:`train.cli.prepare_out`).
 CPU by default.
 
 SB3 stops only between whole collections (PPO: ``n_steps`` periods of every car), so the
@@ -32,8 +38,9 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from importlib.metadata import version
@@ -46,7 +53,7 @@ from agents.controllers import make_controller
 from agents.interfaces import interface_from_dict
 from agents.mixed_vec_env import MixedBrakingVecEnv
 from agents.pressure_rate import ObservationScale, RateInterface
-from agents.pretrained import sb3_class
+from agents.pretrained import sb3_algorithm, sb3_class
 from agents.residual import PRIVILEGED_INPUTS, ResidualInterface
 from agents.sb3_vec_env import BrakingVecEnv
 from agents.slip_target import SlipTargetInterface
@@ -64,6 +71,14 @@ from envs.friction import (
 )
 
 from . import ALGO_CLASSES, check_torch_threads, progress
+from .checkpoints import (
+    FOLDER,
+    PREFIX,
+    checkpoint_path,
+    latest_checkpoint,
+    replay_buffer_path,
+)
+from .cli import prepare_out
 from .warm_start import warm_start
 
 ALGOS = tuple(ALGO_CLASSES)
@@ -107,6 +122,12 @@ def surface_roads(model: str, held_out=()) -> dict[str, dict]:
         "noise": {"theta": 1.0, "surface": every, "omega_noise": 0.03,
                   "observer": {"tau_mu": 0.05}},
     }
+
+
+def hyperparams_path(algo: str, config: Path | None = None) -> str:
+    """The hyperparameter file's name in messages: ``config`` as given, else the shipped
+    ``train/hyperparams/<algo>.yml``."""
+    return str(config) if config is not None else f"train/hyperparams/{algo}.yml"
 
 
 def load_hyperparams(algo: str, config: Path | None = None) -> dict:
@@ -221,12 +242,13 @@ def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
     controller = make_controller("slip_tracking", env.groups[0])
     obs = env.reset()
     seen = [obs]
+    starts = np.ones(env.num_envs, dtype=bool)  # SB3's convention: obs begins a stop
     progress.say(f"measuring the observation scale: {steps:,} periods of the slip-tracking "
                  f"baseline on {env.num_envs} cars")
     with progress.bar(steps, "observation scale", "period") as bar:
         for _ in range(steps):
-            obs, _, dones, _ = env.step(controller.predict(obs, episode_start=None)[0])
-            controller.predict(obs, episode_start=dones)  # clears finished cars' integrators
+            action, _ = controller.predict(obs, episode_start=starts)
+            obs, _, starts, _ = env.step(action)  # a finished car's obs begins its next stop
             seen.append(obs)
             bar.update()
     return ObservationScale.measure(np.stack(seen))
@@ -329,10 +351,17 @@ def steps_to_run(model, steps: int) -> tuple[int | None, int]:
 def steps_bar(total: int | None, desc: str):
     """An SB3 callback showing a :func:`train.progress.bar` over ``total`` environment
     steps from the start of ``learn`` (None: a count without a total): it advances with
-    the model's step count and stops at ``total``."""
+    the model's step count and stops at ``total``; ``close()`` ends it early (an
+    interrupt), if it had begun."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class StepsBar(BaseCallback):
+        bar = None
+
+        def close(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+
         def _on_training_start(self) -> None:
             self.first = self.model.num_timesteps
             self.bar = progress.bar(total, desc, "step")
@@ -343,34 +372,80 @@ def steps_bar(total: int | None, desc: str):
             return True
 
         def _on_training_end(self) -> None:
-            self.bar.close()
+            self.close()
 
     return StepsBar()
 
 
-RUN_FILES = ("run.json", "timing.json", "warm_start.json", "final_model.zip")
-RUN_FOLDERS = ("checkpoints", "best", "eval", "tb")
+def check_n_envs(n_envs, n_groups: int, source: str) -> int:
+    """``n_envs`` (the cars) if it splits evenly over the ``n_groups`` training groups (a
+    whole number of cars each, at least one); else a ``ValueError`` in one line naming
+    ``source`` (the hyperparameter file), the count and the nearest valid values."""
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+        raise ValueError(f"{source}: n_envs must be a whole number of cars >= 1, got "
+                         f"{n_envs!r}")
+    if n_envs % n_groups == 0:
+        return n_envs
+    low, high = n_envs // n_groups * n_groups, -(-n_envs // n_groups) * n_groups
+    nearest = " or ".join(str(v) for v in (low, high) if v > 0)
+    raise ValueError(f"{source}: n_envs {n_envs} does not split evenly over the {n_groups} "
+                     f"training groups (friction models x roads); nearest valid: {nearest}")
 
 
-def prepare_out(out: Path, resume: Path | None, overwrite: bool) -> None:
-    """Refuse a non-empty ``out`` unless the run resumes (``resume``) or ``overwrite``,
-    which removes an earlier run's files and folders (``RUN_FILES``, ``RUN_FOLDERS``)
-    so that nothing of it mixes with the new run; other files are left alone."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r} is a file, not a folder")
-    if not out.is_dir() or not any(out.iterdir()) or resume is not None:
-        return
-    if not overwrite:
-        raise ValueError(
-            f"--out {str(out)!r} is not empty; give --overwrite to replace its run, "
-            "--resume CKPT to continue one, or another folder"
-        )
-    for name in RUN_FILES:
-        (out / name).unlink(missing_ok=True)
-    for name in RUN_FOLDERS:
-        if (out / name).is_dir():
-            shutil.rmtree(out / name)
+def resolve_resume(resume: Path | None, algo: str) -> Path | None:
+    """The checkpoint ``--resume`` names: a checkpoint ``.zip``, or a run folder, whose
+    newest complete checkpoint (:func:`train.checkpoints.latest_checkpoint`, with its
+    replay buffer for SAC and TD3) is taken and named on stderr. A ``ValueError`` in one
+    line when there is none, or when the checkpoint is another algorithm's model than
+    ``algo``'s."""
+    if resume is None:
+        return None
+    resume = Path(resume)
+    if resume.is_dir():
+        found = latest_checkpoint(resume, replay_buffer=algo in OFF_POLICY)
+        if found is None:
+            buffer = " with its replay buffer" if algo in OFF_POLICY else ""
+            raise ValueError(f"--resume {str(resume)!r} is a folder without a complete "
+                             f"checkpoint{buffer} ({FOLDER}/{PREFIX}_<steps>_steps.zip); give "
+                             "a checkpoint .zip or a run folder that has one")
+        progress.say(f"--resume {resume} is a run folder: continuing from its newest complete "
+                     f"checkpoint, {found}")
+        resume = found
+    elif not resume.is_file():
+        raise ValueError(f"checkpoint {str(resume)!r} does not exist")
+    saved = sb3_algorithm(resume)
+    if saved != ALGO_CLASSES[algo]:
+        valid = next((a for a, c in ALGO_CLASSES.items() if c == saved), saved)
+        raise ValueError(f"--resume {str(resume)!r} is a {saved} model and --algo says "
+                         f"{algo}; give --algo {valid}")
+    return resume
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Training stopped by an interrupt (Ctrl-C). ``checkpoint``: the checkpoint saved at
+    the interrupt (None when it came before training began), ``steps``: its step count."""
+
+    def __init__(self, checkpoint: Path | None, steps: int):
+        super().__init__(checkpoint, steps)
+        self.checkpoint, self.steps = checkpoint, steps
+
+
+def save_checkpoint(model, run_dir: Path, replay_buffer: bool) -> Path:
+    """Save ``model`` as the run's checkpoint of its step count, as the periodic ones are
+    saved (its replay buffer beside it with ``replay_buffer``), Ctrl-C held off meanwhile
+    in the main thread; returns the zip's path."""
+    path = checkpoint_path(run_dir, model.num_timesteps)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        model.save(path)
+        if replay_buffer and getattr(model, "replay_buffer", None) is not None:
+            model.save_replay_buffer(replay_buffer_path(path))
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    return path
 
 
 @progress.timed
@@ -382,8 +457,16 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     """Train (or resume) and return the path of the final model. ``torch_threads``: 1 by
     default, which is both the fastest for these small networks on a few cores and
     bit-reproducible for a given seed. A non-empty ``out`` is refused unless ``resume``
-    or ``overwrite`` (:func:`prepare_out`). ``held_out``: surface presets never trained
-    on (:func:`surface_roads`). Phases and progress go to stderr (:mod:`train.progress`)."""
+    or ``overwrite``, which first removes an earlier run's outputs there
+    (:func:`train.cli.prepare_out`), before anything else. ``resume``: a checkpoint or a
+    run folder (:func:`resolve_resume`). ``held_out``: surface presets never trained on
+    (:func:`surface_roads`). Phases and progress go to stderr (:mod:`train.progress`).
+
+    An interrupt (Ctrl-C) during training saves a checkpoint of the steps done where the
+    periodic ones go (:func:`save_checkpoint`) and raises :class:`TrainingInterrupted`
+    naming it; one before training began saves nothing (its ``checkpoint`` is None)."""
+    out = prepare_out(out, "train", overwrite=overwrite, resume=resume is not None,
+                      resume_hint="--resume CKPT to continue a run")
     import torch
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecMonitor
@@ -396,84 +479,102 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
     torch.set_num_threads(check_torch_threads(torch_threads))
+    source = hyperparams_path(algo, config)
     params = load_hyperparams(algo, config)
     schedules(params)  # a malformed schedule fails before anything is written
     env_kwargs = {**params.pop("env_kwargs", {}), **(env_kwargs or {})}
     resolve_config(env_kwargs)  # the YAML's entries are checked like --env-kwargs
     groups = training_groups(models, env_kwargs, held_out)
-    n_envs = int(params.pop("n_envs", 8))
+    n_envs = check_n_envs(params.pop("n_envs", len(groups)), len(groups), source)
+    resume = resolve_resume(resume, algo)
     name = ALGO_CLASSES[algo]
     cls = sb3_class(name)
-    model = None
-    if resume is not None:
-        if not Path(resume).is_file():
-            raise ValueError(f"checkpoint {str(resume)!r} does not exist")
-        model = cls.load(resume, device="cpu", tensorboard_log=str(out / "tb"))
-    cars = max(n_envs // len(groups), 1) * len(groups)  # as make_env splits them
-    progress.say(f"setting up {name} in {out}: {cars} cars over {len(groups)} "
-                 f"groups ({len(models)} friction models x {len(ROADS)} roads)")
-    progress.compile_models(models)
-    interface = rate_interface(params, groups, n_envs, seed, model)
-    warm = params.pop("warm_start", None)
-    if warm is not None and (not isinstance(interface, RateInterface | ResidualInterface)
-                             or algo != "ppo"):
-        raise ValueError("warm_start needs PPO with rate actions (max_pressure_step) or "
-                         "residual actions (residual_rate, residual_gain)")
-    privileged = getattr(interface, "privileged", False)
-    if privileged and (algo != "ppo" or params.get("policy", "MlpPolicy") != "MlpPolicy"):
-        raise ValueError(f"privileged_critic needs --algo ppo with policy MlpPolicy (it "
-                         f"becomes an asymmetric actor-critic), got --algo {algo} with policy "
-                         f"{params.get('policy', 'MlpPolicy')}")
-    prepare_out(out, resume, overwrite)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "run.json").write_text(json.dumps({
-        "algo": algo, "seed": seed, "timesteps": timesteps, "hyperparams": params,
-        "n_envs": n_envs, "groups": groups, "models": list(models),
-        "held_out_surfaces": list(held_out),
-        "rate_interface": None if interface is None else interface.to_dict(),
-        "argv": sys.argv, "resume": str(resume) if resume else None,
-        "version": version("abs-smo-gym"),
-    }, indent=2, default=str))
-    env = VecMonitor(make_env(groups, n_envs, seed, interface))
-    eval_env = VecMonitor(make_env(groups, len(groups), seed + 10_000, interface))
-    if model is not None:
-        model.set_env(env)  # the resumed checkpoint continues on the new cars
-    else:
-        policy = policy_of(params, interface)
-        model = cls(policy, env, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
-                    verbose=0, **schedules(params))
-        if warm is not None:
-            fit = warm_start(model, make_env(groups, n_envs, seed + 20_000), interface,
-                             seed=seed, **warm)
-            (out / "warm_start.json").write_text(json.dumps({**warm, **fit}, indent=2))
-    # saved with every checkpoint; agents.pretrained.as_env_policy reads it back
-    model.rate_interface = None if interface is None else interface.to_dict()
-    callbacks = [
-        CheckpointCallback(max(checkpoint_freq // env.num_envs, 1), str(out / "checkpoints"),
-                           name_prefix="model", save_replay_buffer=algo in OFF_POLICY),
-        EvalCallback(eval_env, n_eval_episodes=n_eval_episodes,
-                     eval_freq=max(eval_freq // env.num_envs, 1),
-                     best_model_save_path=str(out / "best"), log_path=str(out / "eval"),
-                     deterministic=True, verbose=0),
-    ]
-    remaining = timesteps - model.num_timesteps
-    start, steps_before = time.perf_counter(), model.num_timesteps
-    if remaining > 0:
-        run, chunk = steps_to_run(model, remaining)
-        if run is None:
-            steps = f"{remaining:,} steps or more (a train frequency in episodes)"
-        elif run != remaining:
-            steps = (f"{run:,} steps ({remaining:,} asked, rounded up to whole collections "
-                     f"of {chunk:,}: {chunk // model.n_envs} periods of {model.n_envs} cars)")
+    off_policy = algo in OFF_POLICY
+    learning, model, bar = False, None, steps_bar(None, name)
+    try:
+        if resume is not None:
+            model = cls.load(resume, device="cpu", tensorboard_log=str(out / "tb"))
+        progress.say(f"setting up {name} in {out}: {n_envs} cars over {len(groups)} "
+                     f"groups ({len(models)} friction models x {len(ROADS)} roads)")
+        progress.compile_models(models)
+        interface = rate_interface(params, groups, n_envs, seed, model)
+        warm = params.pop("warm_start", None)
+        if warm is not None and (not isinstance(interface, RateInterface | ResidualInterface)
+                                 or algo != "ppo"):
+            raise ValueError("warm_start needs PPO with rate actions (max_pressure_step) or "
+                             "residual actions (residual_rate, residual_gain)")
+        privileged = getattr(interface, "privileged", False)
+        if privileged and (algo != "ppo" or params.get("policy", "MlpPolicy") != "MlpPolicy"):
+            raise ValueError(f"privileged_critic needs --algo ppo with policy MlpPolicy (it "
+                             f"becomes an asymmetric actor-critic), got --algo {algo} with "
+                             f"policy {params.get('policy', 'MlpPolicy')}")
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "run.json").write_text(json.dumps({
+            "algo": algo, "seed": seed, "timesteps": timesteps, "hyperparams": params,
+            "n_envs": n_envs, "groups": groups, "models": list(models),
+            "held_out_surfaces": list(held_out),
+            "rate_interface": None if interface is None else interface.to_dict(),
+            "argv": sys.argv, "resume": str(resume) if resume else None,
+            "version": version("abs-smo-gym"),
+        }, indent=2, default=str))
+        env = VecMonitor(make_env(groups, n_envs, seed, interface))
+        eval_env = VecMonitor(make_env(groups, len(groups), seed + 10_000, interface))
+        if model is not None:
+            model.set_env(env)  # the resumed checkpoint continues on the new cars
+            buffer = replay_buffer_path(resume)
+            kept = off_policy and buffer.is_file()
+            if kept:
+                model.load_replay_buffer(buffer)
+            progress.say(f"resumed from {resume} at step {model.num_timesteps:,}"
+                         + (f", its replay buffer loaded from {buffer.name}" if kept else "")
+                         + (", no replay buffer beside it: the buffer starts empty"
+                            if off_policy and not kept else ""))
         else:
-            steps = f"{run:,} steps"
-        progress.say(f"training {name} for {steps}, evaluating every "
-                     f"{max(eval_freq // env.num_envs, 1) * env.num_envs:,} steps")
-        model.learn(remaining, callback=[*callbacks, steps_bar(run, name)],
-                    reset_num_timesteps=resume is None, tb_log_name=algo)
-    else:
-        progress.say(f"the checkpoint has {model.num_timesteps:,} steps already: nothing "
-                     "to train")
+            policy = policy_of(params, interface)
+            model = cls(policy, env, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
+                        verbose=0, **schedules(params))
+            if warm is not None:
+                fit = warm_start(model, make_env(groups, n_envs, seed + 20_000), interface,
+                                 seed=seed, **warm)
+                (out / "warm_start.json").write_text(json.dumps({**warm, **fit}, indent=2))
+        # saved with every checkpoint; agents.pretrained.as_env_policy reads it back
+        model.rate_interface = None if interface is None else interface.to_dict()
+        callbacks = [
+            CheckpointCallback(max(checkpoint_freq // env.num_envs, 1), str(out / FOLDER),
+                               name_prefix=PREFIX, save_replay_buffer=off_policy),
+            EvalCallback(eval_env, n_eval_episodes=n_eval_episodes,
+                         eval_freq=max(eval_freq // env.num_envs, 1),
+                         best_model_save_path=str(out / "best"), log_path=str(out / "eval"),
+                         deterministic=True, verbose=0),
+        ]
+        remaining = timesteps - model.num_timesteps
+        start, steps_before = time.perf_counter(), model.num_timesteps
+        if remaining > 0:
+            run, chunk = steps_to_run(model, remaining)
+            if run is None:
+                steps = f"{remaining:,} steps or more (a train frequency in episodes)"
+            elif run != remaining:
+                steps = (f"{run:,} steps ({remaining:,} asked, rounded up to whole "
+                         f"collections of {chunk:,}: {chunk // model.n_envs} periods of "
+                         f"{model.n_envs} cars)")
+            else:
+                steps = f"{run:,} steps"
+            progress.say(f"training {name} for {steps}, evaluating every "
+                         f"{max(eval_freq // env.num_envs, 1) * env.num_envs:,} steps")
+            bar = steps_bar(run, name)
+            learning = True
+            model.learn(remaining, callback=[*callbacks, bar],
+                        reset_num_timesteps=resume is None, tb_log_name=algo)
+            learning = False
+        else:
+            progress.say(f"the checkpoint has {model.num_timesteps:,} steps already: nothing "
+                         "to train")
+    except KeyboardInterrupt:
+        bar.close()
+        if not learning:
+            raise TrainingInterrupted(None, 0) from None
+        path = save_checkpoint(model, out, off_policy)
+        raise TrainingInterrupted(path, model.num_timesteps) from None
     final = out / "final_model.zip"
     model.save(final)
     wall = time.perf_counter() - start
@@ -483,4 +584,3 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
         "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
     }, indent=2))
     return final
-

@@ -1,11 +1,11 @@
 # sb3-contrib's RecurrentPPO (pip install "abs-smo-gym[recurrent]") per environment id,
-# laid out like ppo.yml; "default" otherwise. The setup is PPO's residual one
-# (experiments/ppo_residual.yml: residual actions on peak_seeking, scaled observations
-# with their history) with an LSTM between the input and the actor's layers, so that
+# laid out like ppo.yml; "default" otherwise. The setup is PPO's default one (ppo.yml:
+# residual actions on peak_seeking, scaled observations with their history) with an
+# LSTM between the input and the actor's layers, so that
 # the agent may remember what the friction curve did earlier in the stop. Measured
 # results: docs/learning.md.
 QuarterCarBraking-v0:
-  n_envs: 48
+  n_envs: 40
   policy: MlpLstmPolicy
   env_kwargs: {reward_energy_weight: 1.0}
   residual_rate: 0.1                        # [1/s]
@@ -13,7 +13,7 @@ QuarterCarBraking-v0:
   scale_observations: true
   obs_history: 3
   n_steps: 128
-  batch_size: 1536
+  batch_size: 1280
   n_epochs: 5
   learning_rate: 3.0e-4
   gamma: 0.99

@@ -1,4 +1,5 @@
-# Seed study of the shipped PPO setup (train/hyperparams/ppo.yml) at the demo's budget:
+# Seed study of the shipped PPO setup (train/hyperparams/ppo.yml) at the demo's budget,
+# on the five built-in friction models (a sweep's default models, as train's):
 #   python -m train sweep --config train/sweeps/seeds.yml --out runs/sweep_seeds
 # Keys (train/sweep_config.py): algo, timesteps, suite (the metric's validation suite:
 # mean distance ratio over its episodes, minimised), hyperparams and env_kwargs

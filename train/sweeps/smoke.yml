@@ -1,6 +1,7 @@
 # A smoke test of the sweep machinery (a minute on two cores, most of it start-up): two
-# seeds of a tiny PPO on one friction model, pressure actions (no observation scale, no
-# warm start), evaluated on the 3-episode quick suite. Try a new machine or cluster with
+# seeds of a tiny PPO on one friction model, pressure actions (no residual, observation
+# scale nor history), evaluated on the 3-episode quick suite. Try a new machine or
+# cluster (docs/cluster.md) with
 #   python -m train sweep --config train/sweeps/smoke.yml --out runs/sweep_smoke [--address auto]
 algo: ppo
 timesteps: 1536
@@ -10,10 +11,10 @@ checkpoint_freq: 256
 eval_freq: 1000000       # no periodic evaluation
 hyperparams:
   n_envs: 4
-  max_pressure_step: null
+  residual_rate: null
+  residual_offset: null
   scale_observations: false
   obs_history: 1
-  warm_start: null
   n_steps: 64
   batch_size: 64
   n_epochs: 1

@@ -3,7 +3,7 @@
 # distance to the seeker's target, which the actor does not. Otherwise as
 # ppo_seeker_gain.yml. Measured results: docs/learning.md.
 QuarterCarBraking-v0:
-  n_envs: 48
+  n_envs: 40
   policy: MlpPolicy
   env_kwargs: {reward_energy_weight: 1.0}
   residual_gain: 4.0                        # [-]: the seeker's step times 4**u
@@ -11,7 +11,7 @@ QuarterCarBraking-v0:
   scale_observations: true
   obs_history: 3
   n_steps: 128
-  batch_size: 1536
+  batch_size: 1280
   n_epochs: 5
   learning_rate: 3.0e-4
   gamma: 0.99

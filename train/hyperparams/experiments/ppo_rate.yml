@@ -1,24 +1,17 @@
-# PPO hyperparameters of python -m train train per environment id (laid out like
-# rl-baselines3-zoo's); "default" otherwise. rl_zoo3 reads zoo/ppo.yml instead.
-# Besides SB3's PPO arguments, an entry may hold:
-#   env_kwargs          env config overrides for every training group
-#   max_pressure_step   rate actions: the pressure moves by at most this share of p_max
-#                       per control period (agents.pressure_rate)
-#   scale_observations  scale the network's input by the observation statistics of the
-#                       slip-tracking baseline on the training groups (frozen, saved)
-#   obs_history         the network also sees the last obs_history - 1 one-step changes
-#   warm_start          fit the fresh policy and value function to a controller driving
-#                       the training groups before PPO starts (train.warm_start)
-# learning_rate and clip_range may be "lin_X": X decaying linearly to 0 over the run.
+# PPO on rate actions (agents.pressure_rate): the agent moves the pressure by up to
+# max_pressure_step of p_max per control period, sees scaled observations with their
+# history, and starts from a fit to slip_tracking (train.warm_start). rl_zoo3's
+# ../zoo/ppo.yml holds the same hyperparameters (tests/test_rl_zoo.py). Keys: ../ppo.yml.
+# Measured results: docs/learning.md.
 QuarterCarBraking-v0:
-  n_envs: 48            # split evenly over the 12 training groups (models x roads)
+  n_envs: 40            # 2 cars in each of the 20 training groups (5 models x 4 roads)
   policy: MlpPolicy
   env_kwargs: {reward_energy_weight: 1.0}   # potential-based shaping (README, Reward)
   max_pressure_step: 0.05                   # 400 psi per 5 ms period at p_max = 8000
   scale_observations: true
   obs_history: 3                            # mu_hat's answer to slip changes
   n_steps: 128
-  batch_size: 1536
+  batch_size: 1280                          # 4 minibatches of the 128 x 40 steps
   n_epochs: 10
   learning_rate: 3.0e-4
   gamma: 0.99

@@ -1,10 +1,8 @@
-# PPO on residual actions on peak_seeking (agents.residual): the agent nudges the
-# extremum seeker's slip target by up to residual_rate per second, offsets the tracked
-# target by up to residual_offset, and sees the seeker's target and climb besides the
-# observation. Otherwise as ../ppo.yml. Measured results:
-# docs/learning.md.
+# The default PPO setup of ../ppo.yml (residual actions on peak_seeking, the shipped
+# policy ppo's), under the name that the shipped policy's card and docs/learning.md's
+# commands give; tests/test_hyperparams.py checks that the two entries are the same.
 QuarterCarBraking-v0:
-  n_envs: 48
+  n_envs: 40
   policy: MlpPolicy
   env_kwargs: {reward_energy_weight: 1.0}
   residual_rate: 0.1                        # [1/s]: 0.0005 of slip per 5 ms period at u = 1
@@ -12,7 +10,7 @@ QuarterCarBraking-v0:
   scale_observations: true
   obs_history: 3
   n_steps: 128
-  batch_size: 1536
+  batch_size: 1280
   n_epochs: 5
   learning_rate: 3.0e-4
   gamma: 0.99

@@ -5,14 +5,14 @@
 # target where the seeker has no slope estimate. Otherwise as ppo_residual.yml.
 # Measured results: docs/learning.md.
 QuarterCarBraking-v0:
-  n_envs: 48
+  n_envs: 40
   policy: MlpPolicy
   env_kwargs: {reward_energy_weight: 1.0}
   residual_gain: 4.0                        # [-]: the seeker's step times 4**u
   scale_observations: true
   obs_history: 3
   n_steps: 128
-  batch_size: 1536
+  batch_size: 1280
   n_epochs: 5
   learning_rate: 3.0e-4
   gamma: 0.99

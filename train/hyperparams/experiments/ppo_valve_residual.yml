@@ -7,7 +7,7 @@
 # (0.1, 0.8, 0.1). Otherwise as ppo_residual.yml.
 # Measured results: docs/learning.md.
 QuarterCarBraking-v0:
-  n_envs: 48
+  n_envs: 40
   policy: MlpPolicy
   env_kwargs: {action_mode: valve, actuator: hydraulic, reward_energy_weight: 1.0}
   residual_rate: 0.1                        # [1/s]: 0.0005 of slip per 5 ms period at a = 2
@@ -15,7 +15,7 @@ QuarterCarBraking-v0:
   scale_observations: true
   obs_history: 3
   n_steps: 128
-  batch_size: 1536
+  batch_size: 1280
   n_epochs: 10
   learning_rate: 3.0e-4
   gamma: 0.99

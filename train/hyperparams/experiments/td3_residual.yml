@@ -1,5 +1,5 @@
 # TD3 on residual actions on peak_seeking (agents.residual), the interface of PPO's
-# shipped setup (ppo_residual.yml): the agent nudges the extremum seeker's slip target
+# shipped setup (../ppo.yml): the agent nudges the extremum seeker's slip target
 # and offsets the tracked target. Otherwise as ../td3.yml. Measured results:
 # docs/learning.md.
 QuarterCarBraking-v0:
