@@ -49,7 +49,9 @@ def action_space(mode: str) -> spaces.Space:
     return spaces.Box(-1.0, 1.0, (1,), np.float32)
 
 
-@nb.njit(cache=True, inline="always")
+# Plain IEEE arithmetic, given in full so that a caller compiled with the core's
+# multiply-add fusion does not pass it on (numba inherits unset options from the caller).
+@nb.njit(cache=True, forceinline=True, _nrt=False, fastmath=False, error_model="python")
 def command(mode, a, applied, p_max, max_step):
     """The pressure command [psi] of action ``a`` (a float: the Box's number or the
     valve's 0, 1, 2) in mode id ``mode`` at applied pressure ``applied`` [psi] (module

@@ -95,31 +95,45 @@ HOLD = -1.0  # [psi] a command below 0: the modulator holds the applied pressure
 # Entries of the vehicle vector (envs.params.VEHICLE_FIELDS).
 _R, _J, _M, _SIGMA_V, _SIGMA_W, _KB, _G = range(7)
 
+# The kernels' flags (``want``: the Jacobian too; ``sqrt_exponent``: the LuGre exponent
+# is 0.5; ``has_state``) are floats, 1.0 or 0.0, not bools: a bool constant reaches a
+# compiled callee as a literal type, so that numba would compile it once per value; a float
+# is one type. Where the callee is inlined (LLVM), its branches on a constant flag fold.
+_ON, _OFF = 1.0, 0.0
+
 _GAMMA = 1.0 + 1.0 / math.sqrt(2.0)  # ROS2 parameter (L-stable)
 _D_VR = 1e-7  # [m/s] finite-difference step in vr for user models (times max(1, v))
 _D_Z = 1e-9  # [m] finite-difference step in z for user models with state
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+_TERMS = dict(cache=True, forceinline=True, error_model="numpy", _nrt=False, fastmath={"contract"})
+
+
+@nb.njit(**_TERMS)
+def _lugre_dynamic_friction(pt, vr, v, z, theta, want, sqrt_exponent):
+    return lugre_dynamic_terms(vr, v, z, theta, pt, want, sqrt_exponent)
+
+
+@nb.njit(**_TERMS)
 def _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent):
     mu, slope = pseudo_static_vr_terms(abs(vr), v, theta, pt, want, sqrt_exponent)
     return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(**_TERMS)
 def _parameter_based_friction(pt, vr, v, theta, want):
     mu, slope = parameter_based_vr_terms(abs(vr), v, theta, pt, want)
     return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(**_TERMS)
 def _burckhardt_friction(road, vr, v, want):
     q = (road[1], road[2], road[3], road[4])  # the car's c1, c2, c3, c4
     mu, slope = burckhardt_vr_terms(abs(vr), v, road[0], q, want)
     return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(**_TERMS)
 def _magic_formula_friction(road, vr, v, want):
     q = (road[1], road[2], road[3], road[4])  # the car's B, C, D, E
     mu, slope = magic_formula_vr_terms(abs(vr), v, road[0], q, want)
@@ -166,7 +180,7 @@ def _friction_overload(kid, force, fp, pt, work, has_state, vr, v, z, road, want
         def lugre_dynamic(
             kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent
         ):
-            return lugre_dynamic_terms(vr, v, z, road[0], pt, want, sqrt_exponent)
+            return _lugre_dynamic_friction(pt, vr, v, z, road[0], want, sqrt_exponent)
 
         return lugre_dynamic
     if model == KERNEL_PSEUDO_STATIC:
@@ -237,7 +251,7 @@ def _constants(veh):
     )
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(**_TERMS)
 def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, want, sqrt_exponent):
     """Right-hand side of the plant (docs/model.md 2) in ``(v, vr, z)`` and, when ``want``,
     its Jacobian columns for ``vr`` and ``z``::
@@ -250,6 +264,7 @@ def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, wan
     car waits on). A held wheel (``omega <= 0`` and ``kb*pb >= r*Fn*mu - sigma_w*omega``)
     has ``dvr/dt = dv/dt`` exactly.
     """
+    literally(kid)
     r, inv_r, inv_j, r_fn, g, drag, sigma_w, kb, k_mu, r_inv_j, c_w = c
     mu, zdot, mu_vr, mu_z, zdot_vr, zdot_z = _friction(
         kid, force, fp, pt, work, has_state, vr, v, z, road, want, sqrt_exponent
@@ -313,15 +328,16 @@ def _grows_too_fast(h, jr_vr, jr_z, jz_vr, jz_z):
     return (1.0 - k * trace + k * k * det < 0.0) | (k * trace > 2.0)
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(**_TERMS)
 def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h, sqrt_exponent):
     """One ROS2 sub-step of ``h`` [s] from ``(v, vr, z)``, without the lock clamp.
 
     Returns ``(v, vr, z, omega_r_rate, too_fast)``: the new state, ``d(r*omega)/dt``
     [m/s^2] at the start (for the lock-event predictor) and whether the Jacobian there
     has a mode growing too fast for ``h`` (:func:`_grows_too_fast`)."""
+    literally(kid)
     fv, fr, fz, _, jv_vr, jr_vr, jz_vr, jv_z, jr_z, jz_z = _plant_terms(
-        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, True, sqrt_exponent
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, _ON, sqrt_exponent
     )
     too_fast = _grows_too_fast(h, jr_vr, jr_z, jz_vr, jz_z)
     gh = _GAMMA * h
@@ -350,7 +366,7 @@ def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h, sqrt_ex
         z + h * k1z,
         pb,
         road,
-        False,
+        _OFF,
         sqrt_exponent,
     )
     k2v, k2r, k2z = _solve_w(w, fvs - 2.0 * k1v, frs - 2.0 * k1r, fzs - 2.0 * k1z, static)
@@ -367,10 +383,10 @@ def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h, sqrt_ex
 def plant_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h):
     """:func:`_ros2` as a function of its own (the scalar path's building block)."""
     literally(kid)
-    return _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h, False)
+    return _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h, _OFF)
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
+@nb.njit(inline="always")
 def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h):
     """:func:`plant_substep` with the lock-up located; returns ``(v, vr, z)``.
 
@@ -381,7 +397,6 @@ def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h)
     kink of the lock costs first-order error at every lock-up, and a step whose second
     stage falls past the kink ends just short of 0 with half the deceleration, which the
     observer would read as a jump in friction."""
-    literally(kid)
     v1, vr1, z1, omega_r_rate, _ = plant_substep(
         kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h
     )
@@ -394,7 +409,7 @@ def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h)
         if predicted > 0.0:
             return v1, vr1, z1
         fv_l, fr_l, _, _, _, _, _, _, _, _ = _plant_terms(
-            kid, force, fp, pt, work, has_state, c, v, v, z, pb, road, False, False
+            kid, force, fp, pt, work, has_state, c, v, v, z, pb, road, _OFF, _OFF
         )
         if fr_l != fv_l:  # the brake would not hold a wheel at rest: no lock-up
             return v1, vr1, z1
@@ -410,14 +425,13 @@ def wheel_substep(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h)
     return v1, min(vr1, v1), z1
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
+@nb.njit(inline="always")
 def _split_count(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h):
     """The number of equal parts (a power of 2, at most ``_MAX_SPLIT``) that a step of
     ``h`` [s] from ``(v, vr, z)`` needs for no mode of the Jacobian there to grow too
     fast for ROS2 (:func:`_grows_too_fast`); 1 for nearly every step."""
-    literally(kid)
     _, _, _, _, _, jr_vr, jz_vr, _, jr_z, jz_z = _plant_terms(
-        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, True, False
+        kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, _ON, _OFF
     )
     m = 1
     while m < _MAX_SPLIT and _grows_too_fast(h / m, jr_vr, jr_z, jz_vr, jz_z):
@@ -507,7 +521,7 @@ def car_substep(kid, force, fp, pt, work, has_state, c, st, i, act, h, v_stop, v
     return moving
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def _regular_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
     """First pass of a sub-step for a built-in model, over all cars, written without
     branches so that it vectorises: one plain ROS2 step per car.
@@ -518,6 +532,7 @@ def _regular_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
     others are left untouched and marked ``SPECIAL``, for :func:`_low_speed_pass` (those
     below ``v_fine``) and then :func:`car_substep` (the same arithmetic on regular
     steps). The LuGre models' Stribeck exponent must be 0.5 here (``sqrt_exponent``)."""
+    literally(kid)
     for i in range(st.shape[1]):
         v = st[R_V, i]
         vr = st[R_VR, i]
@@ -525,7 +540,7 @@ def _regular_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
         pb_old = st[R_PB, i]
         pb = _actuate(pb_old, st[R_CMD, i], act[0], act[1], act[2])
         v1, vr1, z1, omega_r_rate, too_fast = _ros2(
-            kid, force, fp, pt, work, False, c, v, vr, z, pb, _road(st, R_THETA, R_Q, i), h, True
+            kid, force, fp, pt, work, _OFF, c, v, vr, z, pb, _road(st, R_THETA, R_Q, i), h, _ON
         )
         omega_r0 = v - vr
         lock_event = (omega_r0 > 0.0) & ((v1 - vr1 <= 0.0) | (omega_r0 + h * omega_r_rate <= 0.0))
@@ -590,7 +605,7 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
                 fp,
                 pt,
                 work,
-                False,
+                _OFF,
                 c,
                 v,
                 vr,
@@ -598,7 +613,7 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
                 st[L_PB, k],
                 _road(st, L_THETA, L_Q, k),
                 hf,
-                True,
+                _ON,
             )
             omega_r0 = v - vr
             event = (omega_r0 > 0.0) & ((v1 - vr1 <= 0.0) | (omega_r0 + hf * omega_r_rate <= 0.0))
@@ -644,7 +659,7 @@ def _observe_car(oc, st, obs, i, omega_meas, v_stop):
     obs[OMEGA_MEAS, i] = omega_meas if run else obs[OMEGA_MEAS, i]
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def _observer_pass(oc, inv_r, st, obs, noise, k, omega_noise, v_stop):
     """The observer's sub-step for every car that moved and is still moving, on the
     wheel speed at the sub-step's end (vectorised: the others keep their values). The
@@ -679,12 +694,11 @@ def param_tuple(fp):
     )
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
+@nb.njit(inline="always")
 def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settings):
     """All sub-steps of one control period, then ``mu`` at its end (returned in
     ``st[R_STATUS]``). Compiled once per model (``kid`` is made a compile-time constant),
     so that a model's first use compiles only its own formulas."""
-    literally(kid)
     act = (settings[S_LAG], settings[S_BUILD], settings[S_DUMP])
     switch = int(settings[S_SWITCH])
     n_sub = int(settings[S_N_SUB])
@@ -693,6 +707,7 @@ def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settin
     v_fine = settings[S_V_FINE]
     omega_noise = settings[S_OMEGA_NOISE]
     observer_on = settings[S_OBSERVER] != 0.0
+    state = _ON if has_state else _OFF
     n = st.shape[1]
     # The vectorised pass holds the LuGre models' Stribeck exponent 0.5 (their default) only.
     lugre = kid == KERNEL_LUGRE_DYNAMIC or kid == KERNEL_PSEUDO_STATIC
@@ -710,7 +725,7 @@ def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settin
         for i in range(n):
             if st[R_STATUS, i] == SPECIAL:
                 moving = car_substep(
-                    kid, force, fp, pt, work, has_state, c, st, i, act, h, v_stop, v_fine
+                    kid, force, fp, pt, work, state, c, st, i, act, h, v_stop, v_fine
                 )
                 st[R_STATUS, i] = SPECIAL if moving else FROZEN
         if observer_on:
@@ -722,18 +737,17 @@ def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settin
             fp,
             pt,
             work,
-            has_state,
+            state,
             st[R_VR, i],
             st[R_V, i],
             st[R_Z, i],
             _road(st, R_THETA, R_Q, i),
-            False,
-            False,
+            _OFF,
+            _OFF,
         )[0]
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
-def advance(
+def _advance(
     kid,
     force,
     fp,
@@ -814,3 +828,12 @@ def advance(
         plant[i, MU] = st[R_STATUS, i]
         for j in range(N_OBS):
             obs[i, j] = ob[j, i]
+
+
+# The kernels' compile options: no reference counting, numpy's error model (a division by
+# 0 gives inf or nan), multiply-add fusion (module docstring).
+KERNEL_OPTIONS = {"error_model": "numpy", "_nrt": False, "fastmath": {"contract"}}
+advance = nb.njit(cache=True, **KERNEL_OPTIONS)(_advance)
+# The same for a compiled caller with KERNEL_OPTIONS to inline (numba's IR): one machine
+# code for the caller and the core, instead of the caller's and again the core's.
+advance_inline = nb.njit(inline="always")(_advance)

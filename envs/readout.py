@@ -70,6 +70,11 @@ def episode_constants(config: dict, r: float) -> np.ndarray:
                     dtype=np.float64)
 
 
+# The read-outs' compile options, given in full so that a caller compiled with other
+# options (the core's multiply-add fusion) does not pass them on: plain IEEE arithmetic.
+_PLAIN = {"_nrt": False, "fastmath": False, "error_model": "python"}
+
+
 @nb.njit(cache=True, inline="always")
 def _clip(x, low, high):
     """``x`` clipped to ``[low, high]`` (the bounds are numba constants: the arrays
@@ -77,7 +82,7 @@ def _clip(x, low, high):
     return min(max(x, float(low)), float(high))
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_PLAIN)
 def read_state(plant, obs, theta, rc, info, observation, i):
     """The state read-outs of car ``i`` (its ``INFO_KEYS`` and observation); returns
     whether it is locked (``slip > lock_slip``)::
@@ -126,7 +131,7 @@ def read_state(plant, obs, theta, rc, info, observation, i):
     return locked
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_PLAIN)
 def read_reset(plant, obs, theta, rc, info, observation, i):
     """Read-outs of car ``i`` at the start of an episode: reward terms and reward 0."""
     read_state(plant, obs, theta, rc, info, observation, i)
@@ -134,7 +139,7 @@ def read_reset(plant, obs, theta, rc, info, observation, i):
         info[k, i] = 0.0
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_PLAIN)
 def read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation, lo, hi):
     """Read-outs of cars ``lo`` to ``hi - 1`` after a period that started from ``prev``;
     the terms (the env's docstring) and their weighted sum ``w_d*distance + w_l*lock +
@@ -215,45 +220,72 @@ def episode_entry(model_cls, threaded: bool = False):
     and each group is a batch of the same kernel, so the grouping and the threads change
     no bit of the result.
 
-    It calls the core itself, not the Simulator's entry, so that an env process compiles
-    one closure per model (about 1 s from numba's disk cache; the threaded one about 5 s
-    more, on first use), not two."""
+    It calls the core itself, not the Simulator's entry. For a built-in kernel the entry
+    holds only numbers (:func:`envs.simulator.model_binding`) and numba caches it on disk
+    with the core; a user model's is compiled once per process."""
     key = (model_cls, threaded)
     if key not in _ENTRIES:
         kid, force, has_state = model_binding(model_cls)
+        make = _threaded_entry if threaded else _serial_entry
+        _ENTRIES[key] = make(kid, force, has_state)
+    return _ENTRIES[key]
 
-        @nb.njit(_nrt=False)
-        def period(lo, hi, fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st,
-                   ob, actions, rc, v0, d_ref, prev, info, observation):
-            mode = int(rc[RC_ACTION_MODE])
-            for i in range(lo, hi):
-                cmd[i] = command(mode, actions[i, 0], plant[i, core.PB], rc[RC_P_MAX],
-                                 rc[RC_MAX_STEP])
-                prev[P_V, i] = plant[i, core.V]
-                prev[P_X, i] = plant[i, core.X]
-                prev[P_PB, i] = plant[i, core.PB]
-            m = hi - lo
-            core.advance(
-                kid, force, fp, has_state, veh, oc, plant[lo:hi], obs[lo:hi], cmd[lo:hi],
-                theta[lo:hi], surface[lo:hi], noise[lo:hi], settings,
-                st[core.N_SCRATCH * lo : core.N_SCRATCH * hi].reshape((core.N_SCRATCH, m)),
-                ob[N_OBS * lo : N_OBS * hi].reshape((N_OBS, m)),
-            )
+
+@nb.njit(inline="always")
+def _commands(lo, hi, plant, cmd, actions, rc, prev):
+    """The pressure commands of cars ``[lo, hi)`` and the state their period starts from."""
+    mode = int(rc[RC_ACTION_MODE])
+    for i in range(lo, hi):
+        cmd[i] = command(mode, actions[i, 0], plant[i, core.PB], rc[RC_P_MAX], rc[RC_MAX_STEP])
+        prev[P_V, i] = plant[i, core.V]
+        prev[P_X, i] = plant[i, core.X]
+        prev[P_PB, i] = plant[i, core.PB]
+
+
+@nb.njit(inline="always")
+def _scratch(st, ob, lo, hi):
+    """The core's scratch of cars ``[lo, hi)``: their pieces of the flat ``st`` and ``ob``."""
+    m = hi - lo
+    return (st[core.N_SCRATCH * lo : core.N_SCRATCH * hi].reshape((core.N_SCRATCH, m)),
+            ob[N_OBS * lo : N_OBS * hi].reshape((N_OBS, m)))
+
+
+# Two factories, not one with ``parallel=threaded``: numba keys a cached closure by its
+# code and the values it holds, not by its compile options. The model's id is used in
+# the closure itself (not handed to a helper) so that the core sees it as a constant.
+def _serial_entry(kid, force, has_state):
+    @nb.njit(cache=force is None, **core.KERNEL_OPTIONS)
+    def step(fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st, ob, actions, rc,
+             v0, d_ref, prev, info, observation, bounds, theta_pieces, surface_pieces):
+        distance = plant[:, core.X]
+        pieces_now(distance, *theta_pieces, theta.reshape((theta.size, 1)))
+        pieces_now(distance, *surface_pieces, surface)
+        for c in range(bounds.size - 1):
+            lo, hi = bounds[c], bounds[c + 1]
+            _commands(lo, hi, plant, cmd, actions, rc, prev)
+            st_c, ob_c = _scratch(st, ob, lo, hi)
+            core.advance_inline(kid, force, fp, has_state, veh, oc[c], plant[lo:hi],
+                                obs[lo:hi], cmd[lo:hi], theta[lo:hi], surface[lo:hi],
+                                noise[lo:hi], settings[c], st_c, ob_c)
             read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation, lo, hi)
 
-        @nb.njit(_nrt=False, parallel=threaded)
-        def step(fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st, ob,
-                 actions, rc, v0, d_ref, prev, info, observation, bounds, theta_pieces,
-                 surface_pieces):
-            distance = plant[:, core.X]
-            pieces_now(distance, *theta_pieces, theta.reshape((theta.size, 1)))
-            pieces_now(distance, *surface_pieces, surface)
-            for c in nb.prange(bounds.size - 1):
-                period(
-                    bounds[c], bounds[c + 1], fp, veh, oc[c], plant, obs, cmd, theta, surface,
-                    noise, settings[c], st, ob, actions, rc, v0, d_ref, prev, info,
-                    observation,
-                )
+    return step
 
-        _ENTRIES[key] = step
-    return _ENTRIES[key]
+
+def _threaded_entry(kid, force, has_state):
+    @nb.njit(_nrt=False, parallel=True, cache=force is None)
+    def step(fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st, ob, actions, rc,
+             v0, d_ref, prev, info, observation, bounds, theta_pieces, surface_pieces):
+        distance = plant[:, core.X]
+        pieces_now(distance, *theta_pieces, theta.reshape((theta.size, 1)))
+        pieces_now(distance, *surface_pieces, surface)
+        for c in nb.prange(bounds.size - 1):
+            lo, hi = bounds[c], bounds[c + 1]
+            _commands(lo, hi, plant, cmd, actions, rc, prev)
+            st_c, ob_c = _scratch(st, ob, lo, hi)
+            core.advance(kid, force, fp, has_state, veh, oc[c], plant[lo:hi], obs[lo:hi],
+                         cmd[lo:hi], theta[lo:hi], surface[lo:hi], noise[lo:hi], settings[c],
+                         st_c, ob_c)
+            read_period(plant, obs, theta, rc, v0, d_ref, prev, info, observation, lo, hi)
+
+    return step

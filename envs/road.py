@@ -126,7 +126,7 @@ def piece_table(starts: list[np.ndarray]) -> np.ndarray:
     return table
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, fastmath=False, error_model="python")
 def pieces_now(distance, rows, starts, values, out):
     """``out[rows[j]] = values[j, k]`` for every ``j``, where piece ``k`` is the last of
     profile ``j`` that has started at the car's ``distance[rows[j]]`` [m] (``starts[j, 0]``

@@ -32,7 +32,7 @@ from observer.kernel import (
 from observer.params import ObserverParams
 
 from . import core
-from .friction.base import N_SURFACE, FrictionModel
+from .friction.base import KERNEL_USER, N_SURFACE, FrictionModel
 from .friction.presets import SurfaceFrictionModel
 from .friction.registry import SURFACE_MODELS, resolve_friction_model
 from .params import VehicleParams, check_count
@@ -47,22 +47,27 @@ _ENTRIES: dict[type, object] = {}
 
 def model_binding(model_cls: type[FrictionModel]) -> tuple:
     """``(kernel_id, compiled force, has_state)``: what :func:`envs.core.advance` needs to
-    know of a friction model class, for compiled closures to bind as constants."""
-    return model_cls.kernel_id, model_cls.compiled()[1], model_cls.has_state
+    know of a friction model class, for compiled closures to bind as constants. A
+    built-in kernel never calls ``force`` (the core has the formula): None then, so that
+    the closures hold only numbers and numba caches them on disk."""
+    kid = model_cls.kernel_id
+    force = model_cls.compiled()[1] if kid == KERNEL_USER else None
+    return kid, force, model_cls.has_state
 
 
 def _entry(model_cls: type[FrictionModel]):
-    """A compiled entry point with the model's ``force`` bound as a constant.
+    """A compiled entry point with the model bound as constants (:func:`model_binding`).
 
     Calling the cached core with a compiled function as an argument costs ~30 us of
-    argument typing per call; this small closure (compiled once per model class and
-    process) hides it."""
+    argument typing per call; this small closure hides it. It is cached on disk for the
+    built-in kernels (its constants are numbers), compiled once per process for a user
+    model (its ``force`` cannot be pickled)."""
     if model_cls not in _ENTRIES:
         kid, force, has_state = model_binding(model_cls)
 
-        @nb.njit(_nrt=False)
+        @nb.njit(cache=force is None, **core.KERNEL_OPTIONS)
         def run(fp, veh, oc, plant, obs, pressure_cmd, theta, surface, noise, settings, st, ob):
-            core.advance(
+            core.advance_inline(
                 kid,
                 force,
                 fp,

@@ -87,7 +87,7 @@ def implicit_output_error(b, a, inv_2a, hk, delta):
     return e_abs if b >= 0.0 else -e_abs
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, forceinline=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def observer_substep(oc, omega_hat, v_hat, nu_eq, mu_hat, omega_meas, pb):
     """One step of ``h`` [s] with measured wheel speed ``omega_meas`` [rad/s] at its end
     and applied pressure ``pb`` [psi] over it; ``oc`` from :func:`observer_constants`.
