@@ -49,7 +49,8 @@ def test_shipped_sweep_files_are_valid():
 
 
 def test_grid_expands_configs_times_seeds_with_names_and_settings():
-    spec = parse_sweep({"algo": "ppo", "timesteps": 10, "grid": {
+    # 80 cars: a whole number in each of the 20 training groups and of the 16 held out
+    spec = parse_sweep({"algo": "ppo", "timesteps": 10, "hyperparams": {"n_envs": 80}, "grid": {
         "seed": [0, 1], "held_out": [None, "parameter_based"],
         "hyperparams": {"learning_rate": [1.0e-4, 3.0e-4]}}})
     trials = grid_trials(spec)
