@@ -6,8 +6,9 @@ batch (shape (N, 5)); internal memory (integrators, phases) is per row and belon
 one stop: it is cleared where a row's stop begins, which the controller learns from the
 env it was made for or from ``episode_start`` (:mod:`agents.episodes`), and by
 :meth:`reset`. So one controller reused over stops in a plain Gymnasium loop acts on each
-as a fresh one. They are made by name with :func:`agents.make_controller`. A controller that needs the truth (the oracle) reads it
-from the environment it was made with, never from the observation.
+as a fresh one. They are made by name with :func:`agents.make_controller`. A controller
+that needs the truth (the oracle) reads it from the environment it was made with, never
+from the observation.
 
 Observation entries (``envs.readout.OBSERVATION_NAMES``): 0 wheel speed ``r*omega/v_scale``,
 1 ``mu_hat``, 2 ``v_hat/v_scale``, 3 ``slip_hat``, 4 applied pressure ``/p_max``.

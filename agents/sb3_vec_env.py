@@ -22,14 +22,14 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from envs import MAX_EPISODE_STEPS
 from envs.actions import action_space
-from envs.batch import BrakingBatch, check_cars, configs_of_cars
+from envs.batch import BrakingBatch, EpisodeReadout, check_cars, configs_of_cars
 from envs.config import resolve_config
 from envs.params import check_count, check_num_threads
 from envs.readout import I_V, OBS_HIGH, OBS_LOW
 from envs.render import Renderer, render_metadata
 
 
-class BrakingVecEnv(VecEnv):
+class BrakingVecEnv(EpisodeReadout, VecEnv):
     """N braking cars as an SB3 ``VecEnv``; see :func:`make_sb3_vec_env`.
 
     Reset options (``set_options({...})`` before ``reset()``, the same for every sub-env)
@@ -157,18 +157,6 @@ class BrakingVecEnv(VecEnv):
     @property
     def simulator(self):
         return self._batch.sim
-
-    @property
-    def episodes(self) -> np.ndarray:
-        """int64 (N,): the episodes each car has begun (resets and autoresets); with
-        :attr:`observation_values`, how a policy made for this env tells where each car's
-        stops begin (:mod:`agents.episodes`)."""
-        return self._batch.episodes
-
-    @property
-    def observation_values(self) -> np.ndarray:
-        """float32 (N, 5): the observations last returned (by ``reset`` or ``step_wait``)."""
-        return self._batch.observation_values
 
     @property
     def car_configs(self) -> list[dict]:

@@ -186,6 +186,22 @@ def load_actions(actions, out: np.ndarray, valve: bool) -> np.ndarray:
     return out
 
 
+class EpisodeReadout:
+    """What a front-end stepping a :class:`BrakingBatch` (``self._batch``) shows of its
+    cars' episodes, so that a policy made for it tells where each car's stops begin
+    (:mod:`agents.episodes`)."""
+
+    @property
+    def episodes(self) -> np.ndarray:
+        """int64 (N,): the episodes each car has begun (resets and autoresets)."""
+        return self._batch.episodes
+
+    @property
+    def observation_values(self) -> np.ndarray:
+        """float32 (N, 5): the observations last returned (by a reset or a step)."""
+        return self._batch.observation_values
+
+
 class BrakingBatch:
     """The episodes of ``n`` cars under one resolved config (see :mod:`envs.config`), or
     under one per car (a list of ``n``) that differ only in the ``CAR_KEYS``; ``config``

@@ -8,13 +8,13 @@ import numpy as np
 from gymnasium import spaces
 
 from .actions import action_space, action_value
-from .batch import BrakingBatch
+from .batch import BrakingBatch, EpisodeReadout
 from .config import default_config, resolve_config
 from .readout import OBS_HIGH, OBS_LOW
 from .render import HUMAN_FPS, Renderer, display_backend, frame_skip, render_metadata
 
 
-class QuarterCarBrakingEnv(gym.Env):
+class QuarterCarBrakingEnv(EpisodeReadout, gym.Env):
     """Brake a quarter-car to a stop as short as possible without locking the wheel.
 
     ## Description
@@ -251,15 +251,3 @@ class QuarterCarBrakingEnv(gym.Env):
     def simulator(self):
         """The underlying :class:`envs.simulator.Simulator` (one car)."""
         return self._batch.sim
-
-    @property
-    def episodes(self) -> np.ndarray:
-        """int64 (1,): the episodes begun (resets) so far. With :attr:`observation_values`
-        it is how a policy made for this env tells where its stops begin
-        (:mod:`agents.episodes`)."""
-        return self._batch.episodes
-
-    @property
-    def observation_values(self) -> np.ndarray:
-        """float32 (1, 5): the observation last returned (by ``reset`` or ``step``)."""
-        return self._batch.observation_values

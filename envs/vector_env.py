@@ -12,7 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import readout
 from .actions import action_space
-from .batch import BrakingBatch, check_cars, configs_of_cars
+from .batch import BrakingBatch, EpisodeReadout, check_cars, configs_of_cars
 from .config import default_config, resolve_config
 from .params import check_count, check_num_threads
 from .readout import OBS_HIGH, OBS_LOW
@@ -53,7 +53,7 @@ def sub_env_seeds(seed, n: int) -> list:
     return seeds
 
 
-class QuarterCarBrakingVectorEnv(VectorEnv):
+class QuarterCarBrakingVectorEnv(EpisodeReadout, VectorEnv):
     """``gymnasium.make_vec("QuarterCarBraking-v0", num_envs=N, **config)``.
 
     All N cars share one config (the keys of :func:`envs.config.default_config`), each
@@ -192,18 +192,6 @@ class QuarterCarBrakingVectorEnv(VectorEnv):
     def simulator(self):
         """The underlying :class:`envs.simulator.Simulator` (all N cars)."""
         return self._batch.sim
-
-    @property
-    def episodes(self) -> np.ndarray:
-        """int64 (N,): the episodes each car has begun (resets and autoresets); with
-        :attr:`observation_values`, how a policy made for this env tells where each car's
-        stops begin (:mod:`agents.episodes`)."""
-        return self._batch.episodes
-
-    @property
-    def observation_values(self) -> np.ndarray:
-        """float32 (N, 5): the observations last returned (by ``reset`` or ``step``)."""
-        return self._batch.observation_values
 
     @property
     def car_configs(self) -> list[dict]:

@@ -65,9 +65,9 @@ POLICIES += [("rule_based valves", VALVES, lambda env: make_controller("rule_bas
                          ids=[p[0] for p in POLICIES])
 def test_a_reused_policy_drives_every_stop_as_a_fresh_one(config, make_policy):
     runs, fresh = _reused_and_fresh(make_policy, config)
-    for k, ((actions, distance), (actions_0, distance_0)) in enumerate(zip(runs, fresh)):
-        assert np.array_equal(actions, actions_0), f"stop {k} ({STOPS[k]})"
-        assert distance == distance_0, f"stop {k} ({STOPS[k]})"
+    for k, (reused, new) in enumerate(zip(runs, fresh, strict=True)):
+        assert np.array_equal(reused[0], new[0]), f"stop {k} ({STOPS[k]})"  # every action
+        assert reused[1] == new[1], f"stop {k} ({STOPS[k]})"  # the distance
 
 
 @pytest.mark.parametrize("name", ["peak_seeking", "shipped ppo"])
