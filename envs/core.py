@@ -106,34 +106,39 @@ _D_VR = 1e-7  # [m/s] finite-difference step in vr for user models (times max(1,
 _D_Z = 1e-9  # [m] finite-difference step in z for user models with state
 
 
-_TERMS = dict(cache=True, forceinline=True, error_model="numpy", _nrt=False, fastmath={"contract"})
+# A helper used in several places is compiled once, as a function of its own, and LLVM
+# inlines it where it is called (``forceinline``): numba's own inlining (``inline="always"``)
+# would type its body again at every call site. Its options are given in full, so that
+# they do not depend on the caller it is first compiled for.
+_INLINED = {"cache": True, "forceinline": True, "error_model": "numpy", "_nrt": False,
+            "fastmath": {"contract"}}
 
 
-@nb.njit(**_TERMS)
+@nb.njit(**_INLINED)
 def _lugre_dynamic_friction(pt, vr, v, z, theta, want, sqrt_exponent):
     return lugre_dynamic_terms(vr, v, z, theta, pt, want, sqrt_exponent)
 
 
-@nb.njit(**_TERMS)
+@nb.njit(**_INLINED)
 def _pseudo_static_friction(pt, vr, v, theta, want, sqrt_exponent):
     mu, slope = pseudo_static_vr_terms(abs(vr), v, theta, pt, want, sqrt_exponent)
     return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
 
 
-@nb.njit(**_TERMS)
+@nb.njit(**_INLINED)
 def _parameter_based_friction(pt, vr, v, theta, want):
     mu, slope = parameter_based_vr_terms(abs(vr), v, theta, pt, want)
     return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
 
 
-@nb.njit(**_TERMS)
+@nb.njit(**_INLINED)
 def _burckhardt_friction(road, vr, v, want):
     q = (road[1], road[2], road[3], road[4])  # the car's c1, c2, c3, c4
     mu, slope = burckhardt_vr_terms(abs(vr), v, road[0], q, want)
     return (-mu if vr < 0.0 else mu), 0.0, slope, 0.0, 0.0, 0.0
 
 
-@nb.njit(**_TERMS)
+@nb.njit(**_INLINED)
 def _magic_formula_friction(road, vr, v, want):
     q = (road[1], road[2], road[3], road[4])  # the car's B, C, D, E
     mu, slope = magic_formula_vr_terms(abs(vr), v, road[0], q, want)
@@ -223,7 +228,7 @@ def _friction_overload(kid, force, fp, pt, work, has_state, vr, v, z, road, want
     return None  # kid must be a compile-time constant (see the callers' literally)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**_INLINED)
 def _constants(veh):
     """``(r, 1/r, 1/J, r*Fn, g, sigma_v*g, sigma_w, kb, k_mu, r/J, c_w)`` from the vehicle
     vector, with the free wheel's ``d(dvr/dt)/dmu = k_mu = -g - r^2*Fn/J`` and
@@ -251,7 +256,7 @@ def _constants(veh):
     )
 
 
-@nb.njit(**_TERMS)
+@nb.njit(**_INLINED)
 def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, want, sqrt_exponent):
     """Right-hand side of the plant (docs/model.md 2) in ``(v, vr, z)`` and, when ``want``,
     its Jacobian columns for ``vr`` and ``z``::
@@ -291,7 +296,7 @@ def _plant_terms(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, wan
     )
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(**_INLINED)
 def _solve_w(w, bv, br, bz, static):
     """Solve ``W k = b`` for ``W = I - gamma*h*Jhat`` given as
     ``w = (a11, a12, a21, a22, c1, c2, 1/det)`` (the (vr, z) block and the v row).
@@ -314,7 +319,7 @@ _GROWTH_MAX = 0.25  # largest h*Re(lambda) of the (vr, z) Jacobian a ROS2 step m
 _MAX_SPLIT = 256  # cap on the parts of a step split for a fast-growing mode
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(**_INLINED)
 def _grows_too_fast(h, jr_vr, jr_z, jz_vr, jz_z):
     """Whether the (vr, z) Jacobian has an eigenvalue with ``h*Re(lambda) > _GROWTH_MAX``,
     without a square root: with ``m = _GROWTH_MAX/h`` and the characteristic polynomial
@@ -328,7 +333,7 @@ def _grows_too_fast(h, jr_vr, jr_z, jz_vr, jz_z):
     return (1.0 - k * trace + k * k * det < 0.0) | (k * trace > 2.0)
 
 
-@nb.njit(**_TERMS)
+@nb.njit(**_INLINED)
 def _ros2(kid, force, fp, pt, work, has_state, c, v, vr, z, pb, road, h, sqrt_exponent):
     """One ROS2 sub-step of ``h`` [s] from ``(v, vr, z)``, without the lock clamp.
 
@@ -461,7 +466,7 @@ N_SCRATCH = L_Q + N_SURFACE
 FROZEN, REGULAR, SPECIAL = 0.0, 1.0, 2.0
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**_INLINED)
 def _road(st, row_theta, row_q, i):
     """The road record of column ``i`` of ``st``: ``(theta, q0, q1, q2, q3)``, the road
     parameter and the ``N_SURFACE`` entries from row ``row_q`` (a surface model's
@@ -471,7 +476,7 @@ def _road(st, row_theta, row_q, i):
     )
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**_INLINED)
 def _actuate(pb, u, lag, up, down):
     """The applied pressure after one sub-step of the modulator from ``pb`` [psi] under
     the command in effect ``u`` [psi]: ``pb + clip(lag*(u - pb), -down, up)`` with
@@ -636,7 +641,7 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
             st[R_STATUS, i] = REGULAR
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(**_INLINED)
 def _observe_car(oc, st, obs, i, omega_meas, v_stop):
     """The observer's sub-step of car ``i`` on ``omega_meas`` if the car moved and is
     still moving (written as selects, so that the loop over cars vectorises)."""
@@ -677,7 +682,7 @@ def _observer_pass(oc, inv_r, st, obs, noise, k, omega_noise, v_stop):
 _N_PARAMS = 9  # length of the parameter tuple (the longest built-in vector)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**_INLINED)
 def param_tuple(fp):
     """The first ``_N_PARAMS`` entries of ``fp`` as a tuple, zero-padded: loop-invariant
     scalars for the compiler (array entries are reloaded after every store)."""
@@ -747,6 +752,54 @@ def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settin
         )[0]
 
 
+@nb.njit(**_INLINED)
+def _load(plant, obs, pressure_cmd, theta, surface, settings, st, ob, r, surfaces):
+    """The cars' state into the scratch ``st`` and ``ob`` (:func:`advance`): ``vr = v -
+    r*omega``, the command in effect and the next one (the dead time's queue moves on),
+    theta, and with ``surfaces`` (1.0: a surface model) the cars' surface records."""
+    n = plant.shape[0]
+    q = plant.shape[1] - N_PLANT
+    switch = int(settings[S_SWITCH])
+    for i in range(n):
+        st[R_V, i] = plant[i, V]
+        st[R_VR, i] = plant[i, V] - r * plant[i, OMEGA]
+        st[R_Z, i] = plant[i, Z]
+        st[R_X, i] = plant[i, X]
+        st[R_T, i] = plant[i, T]
+        st[R_PB, i] = plant[i, PB]
+        nxt = pressure_cmd[i] if q == 0 else plant[i, N_PLANT]  # the dead time's queue
+        for j in range(N_PLANT, N_PLANT + q - 1):
+            plant[i, j] = plant[i, j + 1]
+        if q > 0:
+            plant[i, N_PLANT + q - 1] = pressure_cmd[i]
+        st[R_NEXT, i] = nxt
+        st[R_CMD, i] = nxt if switch == 0 else plant[i, CMD]
+        st[R_THETA, i] = theta[i]
+        for j in range(N_OBS):
+            ob[j, i] = obs[i, j]
+    if surfaces:
+        for i in range(n):
+            for j in range(N_SURFACE):
+                st[R_Q + j, i] = surface[i, j]
+
+
+@nb.njit(**_INLINED)
+def _store(plant, obs, st, ob, inv_r):
+    """The scratch back into the cars' state (:func:`advance`); ``mu`` from ``R_STATUS``."""
+    for i in range(plant.shape[0]):
+        v = st[R_V, i]
+        plant[i, V] = v
+        plant[i, OMEGA] = (v - st[R_VR, i]) * inv_r
+        plant[i, Z] = st[R_Z, i]
+        plant[i, X] = st[R_X, i]
+        plant[i, T] = st[R_T, i]
+        plant[i, PB] = st[R_PB, i]
+        plant[i, CMD] = st[R_CMD, i]
+        plant[i, MU] = st[R_STATUS, i]
+        for j in range(N_OBS):
+            obs[i, j] = ob[j, i]
+
+
 def _advance(
     kid,
     force,
@@ -790,45 +843,10 @@ def _advance(
     work = st[N_ROWS]  # user models' dz/dt output (entry 0)
     pt = param_tuple(fp)
     c = _constants(veh)
-    r, inv_r = c[0], c[1]
-    n = plant.shape[0]
-    q = plant.shape[1] - N_PLANT
-    switch = int(settings[S_SWITCH])
-    for i in range(n):
-        st[R_V, i] = plant[i, V]
-        st[R_VR, i] = plant[i, V] - r * plant[i, OMEGA]
-        st[R_Z, i] = plant[i, Z]
-        st[R_X, i] = plant[i, X]
-        st[R_T, i] = plant[i, T]
-        st[R_PB, i] = plant[i, PB]
-        nxt = pressure_cmd[i] if q == 0 else plant[i, N_PLANT]  # the dead time's queue
-        for j in range(N_PLANT, N_PLANT + q - 1):
-            plant[i, j] = plant[i, j + 1]
-        if q > 0:
-            plant[i, N_PLANT + q - 1] = pressure_cmd[i]
-        st[R_NEXT, i] = nxt
-        st[R_CMD, i] = nxt if switch == 0 else plant[i, CMD]
-        st[R_THETA, i] = theta[i]
-        for j in range(N_OBS):
-            ob[j, i] = obs[i, j]
-    if kid == KERNEL_BURCKHARDT or kid == KERNEL_MAGIC_FORMULA:
-        for i in range(n):
-            for j in range(N_SURFACE):
-                st[R_Q + j, i] = surface[i, j]
+    surfaces = _ON if kid == KERNEL_BURCKHARDT or kid == KERNEL_MAGIC_FORMULA else _OFF
+    _load(plant, obs, pressure_cmd, theta, surface, settings, st, ob, c[0], surfaces)
     _substeps(kid, force, fp, pt, work, has_state, c, observer_tuple(oc), st, ob, noise, settings)
-    for i in range(n):
-        v = st[R_V, i]
-        plant[i, V] = v
-        plant[i, OMEGA] = (v - st[R_VR, i]) * inv_r
-        plant[i, Z] = st[R_Z, i]
-        plant[i, X] = st[R_X, i]
-        plant[i, T] = st[R_T, i]
-        plant[i, PB] = st[R_PB, i]
-        plant[i, CMD] = st[R_CMD, i]
-        plant[i, MU] = st[R_STATUS, i]
-        for j in range(N_OBS):
-            obs[i, j] = ob[j, i]
-
+    _store(plant, obs, st, ob, c[1])
 
 # The kernels' compile options: no reference counting, numpy's error model (a division by
 # 0 gives inf or nan), multiply-add fusion (module docstring).

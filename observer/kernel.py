@@ -64,7 +64,7 @@ def observer_constants(op, r, inv_j, sigma_v_g, sigma_w, kb, m, fn, h):
 
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, forceinline=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def observer_tuple(oc):
     """The array of :func:`observer_constants` back as its tuple (loop-invariant scalars)."""
     return (

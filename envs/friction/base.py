@@ -18,6 +18,7 @@ extension, the slip regularisation and both compiled functions are derived from 
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from dataclasses import astuple, dataclass, fields
@@ -262,6 +263,16 @@ def odd_slip(slip):
     if slip >= 0.0:
         return 1.0, min(slip, 1.0)
     return -1.0, min(-slip, 1.0)
+
+
+@functools.cache
+def cached_cfuncs(steady_py, force_py):
+    """``(steady, force)``: the module-level Python functions ``steady_py`` and
+    ``force_py`` compiled as cfuncs of ``STEADY_SIG`` and ``FORCE_SIG`` and cached on disk
+    (the built-in models' pair). Made on first use, not at import: the core does not call
+    them (it has the built-ins' formulas), so an env compiles or loads them only when
+    ``mu_steady`` or ``peak`` is asked for."""
+    return nb.cfunc(STEADY_SIG, cache=True)(steady_py), nb.cfunc(FORCE_SIG, cache=True)(force_py)
 
 
 def static_cfuncs(curve_py):

@@ -16,11 +16,10 @@ import numba as nb
 
 from ..vecmath import vexp, vexpm1
 from .base import (
-    FORCE_SIG,
     KERNEL_BURCKHARDT,
-    STEADY_SIG,
     V_EPS,
     FrictionParams,
+    cached_cfuncs,
     check_peak_arguments,
     odd_slip,
 )
@@ -94,15 +93,14 @@ def _burckhardt_curve(slip, v, theta, p):
     return burckhardt_terms(slip, v, theta, p, False)[0]
 
 
-# Module-level (not made by base.static_cfuncs) so that numba caches them on disk; the
-# core inlines burckhardt_vr_terms and uses these only for mu_steady.
-@nb.cfunc(STEADY_SIG, cache=True)
+# Module-level (not made by base.static_cfuncs) so that numba caches them on disk
+# (base.cached_cfuncs, on first use); the core inlines burckhardt_vr_terms and uses
+# these only for mu_steady.
 def _burckhardt_steady(slip, v, theta, p):
     sign, s = odd_slip(slip)
     return sign * burckhardt_terms(s, v, theta, p, False)[0]
 
 
-@nb.cfunc(FORCE_SIG, cache=True)
 def _burckhardt_force(vr, v, z, theta, p, out):
     out[0] = 0.0
     sign, s = odd_slip(vr / max(v, V_EPS))
@@ -127,7 +125,7 @@ class Burckhardt(SurfaceFrictionModel):
 
     @classmethod
     def _compile(cls):
-        return _burckhardt_steady, _burckhardt_force
+        return cached_cfuncs(_burckhardt_steady, _burckhardt_force)
 
     def peak(self, v: float, theta: float, max_slip: float = 1.0) -> tuple[float, float]:
         """``(slip, mu)`` of the maximum over slip in ``[0, max_slip]``: at ``s* =

@@ -17,14 +17,13 @@ import numba as nb
 
 from ..vecmath import vexp, vexpm1, vlog
 from .base import (
-    FORCE_SIG,
     KERNEL_LUGRE_DYNAMIC,
     KERNEL_PSEUDO_STATIC,
-    STEADY_SIG,
     V_EPS,
     FrictionModel,
     FrictionParams,
     StaticFrictionModel,
+    cached_cfuncs,
     odd_slip,
 )
 
@@ -134,7 +133,6 @@ def lugre_dynamic_terms(vr, v, z, theta, p, want_slope, sqrt_exponent=False):
     )
 
 
-@nb.cfunc(STEADY_SIG, cache=True)
 def _dynamic_steady(slip, v, theta, p):
     # z_ss = vr/a, mu_ss = sigma0*z_ss + sigma2*vr; mu_ss(0) = 0 (odd extension).
     s = min(max(slip, -1.0), 1.0)
@@ -145,7 +143,6 @@ def _dynamic_steady(slip, v, theta, p):
     return p[_SIGMA0] * vr / a + p[_SIGMA2] * vr
 
 
-@nb.cfunc(FORCE_SIG, cache=True)
 def _dynamic_force(vr, v, z, theta, p, out):
     mu, zdot, _, _, _, _ = lugre_dynamic_terms(vr, v, z, theta, p, False)
     out[0] = zdot
@@ -193,7 +190,7 @@ class LuGreDynamic(FrictionModel):
 
     @classmethod
     def _compile(cls):
-        return _dynamic_steady, _dynamic_force
+        return cached_cfuncs(_dynamic_steady, _dynamic_force)
 
 
 _S_ONE = 1.0 - 1e-6  # slip at which the slope is taken for the locked wheel
@@ -284,15 +281,14 @@ def _pseudo_static_curve(slip, v, theta, p):
     return pseudo_static_terms(slip, v, theta, p, False)[0]
 
 
-# Module-level (not made by base.static_cfuncs) so that numba caches them on disk; the
-# core inlines the model's ``*_terms`` directly and uses these only for mu_steady.
-@nb.cfunc(STEADY_SIG, cache=True)
+# Module-level (not made by base.static_cfuncs) so that numba caches them on disk
+# (base.cached_cfuncs, on first use); the core inlines the model's ``*_terms`` and uses
+# these only for mu_steady.
 def _pseudo_static_steady(slip, v, theta, p):
     sign, s = odd_slip(slip)
     return sign * pseudo_static_terms(s, v, theta, p, False)[0]
 
 
-@nb.cfunc(FORCE_SIG, cache=True)
 def _pseudo_static_force(vr, v, z, theta, p, out):
     out[0] = 0.0
     sign, s = odd_slip(vr / max(v, V_EPS))
@@ -318,4 +314,4 @@ class LuGrePseudoStatic(StaticFrictionModel):
 
     @classmethod
     def _compile(cls):
-        return _pseudo_static_steady, _pseudo_static_force
+        return cached_cfuncs(_pseudo_static_steady, _pseudo_static_force)

@@ -16,11 +16,10 @@ import numba as nb
 
 from ..vecmath import vatan, vcos, vsin
 from .base import (
-    FORCE_SIG,
     KERNEL_MAGIC_FORMULA,
-    STEADY_SIG,
     V_EPS,
     FrictionParams,
+    cached_cfuncs,
     odd_slip,
 )
 from .presets import SurfaceFrictionModel, check_presets
@@ -89,15 +88,14 @@ def _magic_formula_curve(slip, v, theta, p):
     return magic_formula_terms(slip, v, theta, p, False)[0]
 
 
-# Module-level (not made by base.static_cfuncs) so that numba caches them on disk; the
-# core inlines magic_formula_vr_terms and uses these only for mu_steady.
-@nb.cfunc(STEADY_SIG, cache=True)
+# Module-level (not made by base.static_cfuncs) so that numba caches them on disk
+# (base.cached_cfuncs, on first use); the core inlines magic_formula_vr_terms and uses
+# these only for mu_steady.
 def _magic_formula_steady(slip, v, theta, p):
     sign, s = odd_slip(slip)
     return sign * magic_formula_terms(s, v, theta, p, False)[0]
 
 
-@nb.cfunc(FORCE_SIG, cache=True)
 def _magic_formula_force(vr, v, z, theta, p, out):
     out[0] = 0.0
     sign, s = odd_slip(vr / max(v, V_EPS))
@@ -122,4 +120,4 @@ class MagicFormula(SurfaceFrictionModel):
 
     @classmethod
     def _compile(cls):
-        return _magic_formula_steady, _magic_formula_force
+        return cached_cfuncs(_magic_formula_steady, _magic_formula_force)

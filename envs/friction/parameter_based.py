@@ -8,12 +8,11 @@ import numba as nb
 
 from ..vecmath import vexp, vlog
 from .base import (
-    FORCE_SIG,
     KERNEL_PARAMETER_BASED,
-    STEADY_SIG,
     V_EPS,
     FrictionParams,
     StaticFrictionModel,
+    cached_cfuncs,
     odd_slip,
 )
 
@@ -81,15 +80,14 @@ def _parameter_based_curve(slip, v, theta, p):
     return parameter_based_terms(slip, v, theta, p, False)[0]
 
 
-# Module-level (not made by base.static_cfuncs) so that numba caches them on disk; the
-# core inlines the model's ``*_terms`` directly and uses these only for mu_steady.
-@nb.cfunc(STEADY_SIG, cache=True)
+# Module-level (not made by base.static_cfuncs) so that numba caches them on disk
+# (base.cached_cfuncs, on first use); the core inlines the model's ``*_terms`` and uses
+# these only for mu_steady.
 def _parameter_based_steady(slip, v, theta, p):
     sign, s = odd_slip(slip)
     return sign * parameter_based_terms(s, v, theta, p, False)[0]
 
 
-@nb.cfunc(FORCE_SIG, cache=True)
 def _parameter_based_force(vr, v, z, theta, p, out):
     out[0] = 0.0
     sign, s = odd_slip(vr / max(v, V_EPS))
@@ -109,4 +107,4 @@ class ParameterBased(StaticFrictionModel):
 
     @classmethod
     def _compile(cls):
-        return _parameter_based_steady, _parameter_based_force
+        return cached_cfuncs(_parameter_based_steady, _parameter_based_force)
