@@ -257,3 +257,32 @@ def test_the_latest_complete_checkpoint_skips_torn_ones_and_needs_the_replay_buf
     buffer.write_bytes(b"\x80\x05N.")  # pickle of None
     replay_buffer_path(folder / "model_300_steps.zip").write_bytes(b"\x80\x05")  # torn
     assert latest_checkpoint(tmp_path, replay_buffer=True) == folder / "model_200_steps.zip"
+
+
+def test_ship_refuses_to_replace_a_shipped_policy_unless_told(tmp_path, capsys):
+    from agents.pretrained import POLICIES_DIR
+    from train.ship import main as ship
+
+    before = (POLICIES_DIR / "ppo.json").read_bytes()
+    assert ship([str(tmp_path / "model.zip"), "--name", "ppo", "--command", "x"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --name 'ppo': the package ships a policy of that name "
+                          "already (ppo.zip, ppo.json in ") and err.count("\n") == 1
+    assert "give --overwrite to replace it" in err
+    assert (POLICIES_DIR / "ppo.json").read_bytes() == before
+
+
+def test_a_sweep_folder_left_by_a_failed_start_is_reused_and_a_started_one_is_not(tmp_path):
+    from train.cli import sweep_unstarted
+
+    out = tmp_path / "sweep"
+    (out / "ray" / "tmp").mkdir(parents=True)
+    (out / "sweep.yml").write_text("algo: ppo\n")
+    (out / "sweep.json").write_text("{}")
+    assert sweep_unstarted(out)
+    (out / "ray" / "tune").mkdir()
+    assert not sweep_unstarted(out)
+    with pytest.raises(ValueError, match="is not empty"):
+        prepare_out(out, "sweep")
+    prepare_out(out, "sweep", overwrite=True)
+    assert not any(out.iterdir())
