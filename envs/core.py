@@ -510,6 +510,14 @@ def car_substep(kid, force, fp, pt, work, has_state, c, st, i, act, h, v_stop, v
             v1, vr1, z1 = wheel_substep(
                 kid, force, fp, pt, work, has_state, c, v1, vr1, z1, pb, road, hf / m
             )
+    return _car_store(st, i, v, vr, z, v1, vr1, z1, pb, h, v_stop)
+
+
+@nb.njit(**_INLINED)
+def _car_store(st, i, v, vr, z, v1, vr1, z1, pb, h, v_stop):
+    """The end of :func:`car_substep`: car ``i`` from ``(v, vr, z)`` to ``(v1, vr1, z1)``
+    under pressure ``pb``, interpolated to the stop when ``v1`` is at or below ``v_stop``;
+    returns whether it is still moving."""
     frac = 1.0
     moving = v1 > v_stop
     if not moving:  # stop at the crossing, interpolated within the sub-step
@@ -560,6 +568,54 @@ def _regular_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
         st[R_PB, i] = pb if regular else pb_old
 
 
+@nb.njit(**_INLINED)
+def _pack_slow(st, act, h, v_fine, surfaces):
+    """:func:`_low_speed_pass`'s cars (``SPECIAL`` and below ``v_fine``) packed into the
+    ``L_*`` rows, with their applied pressure, part length and surface records (with
+    ``surfaces``, 1.0 for a surface model); returns ``(cars, most parts)``."""
+    m = 0
+    parts_max = 0
+    for i in range(st.shape[1]):
+        v = st[R_V, i]
+        if st[R_STATUS, i] == SPECIAL and v < v_fine:
+            parts = min(int(math.ceil(v_fine / v)), _MAX_FINE)
+            parts_max = max(parts_max, parts)
+            st[L_CAR, m] = i
+            st[L_V, m] = v
+            st[L_VR, m] = st[R_VR, i]
+            st[L_Z, m] = st[R_Z, i]
+            st[L_PB, m] = _actuate(st[R_PB, i], st[R_CMD, i], act[0], act[1], act[2])
+            st[L_THETA, m] = st[R_THETA, i]
+            if surfaces:
+                for j in range(N_SURFACE):
+                    st[L_Q + j, m] = st[R_Q + j, i]
+            st[L_HF, m] = h / parts
+            st[L_PARTS, m] = parts
+            st[L_OK, m] = 1.0
+            st[L_V1, m] = v
+            st[L_VR1, m] = st[R_VR, i]
+            st[L_Z1, m] = st[R_Z, i]
+            m += 1
+    return m, parts_max
+
+
+@nb.njit(**_INLINED)
+def _unpack_slow(st, m, h, v_stop):
+    """The packed cars of :func:`_low_speed_pass` that it advanced back into their
+    columns, ``REGULAR``."""
+    for k in range(m):
+        v1 = st[L_V1, k]
+        if st[L_OK, k] != 0.0 and v1 > v_stop:
+            i = int(st[L_CAR, k])
+            st[R_X, i] += h * 0.5 * (st[L_V, k] + v1)
+            st[R_T, i] += h
+            st[R_V, i] = v1
+            st[R_VR, i] = st[L_VR1, k]
+            st[R_Z, i] = st[L_Z1, k]
+            st[R_PB, i] = st[L_PB, k]
+            st[R_STATUS, i] = REGULAR
+
+
 @nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def _low_speed_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
     """Second pass of a sub-step for a built-in model: the cars the first pass left for
@@ -574,30 +630,8 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
     function of its own, not inlined: a second inlined copy of the ROS2 step sets off
     numba's IR scope warnings."""
     literally(kid)
-    surface = kid == KERNEL_BURCKHARDT or kid == KERNEL_MAGIC_FORMULA
-    m = 0
-    parts_max = 0
-    for i in range(st.shape[1]):
-        v = st[R_V, i]
-        if st[R_STATUS, i] == SPECIAL and v < v_fine:
-            parts = min(int(math.ceil(v_fine / v)), _MAX_FINE)
-            parts_max = max(parts_max, parts)
-            st[L_CAR, m] = i
-            st[L_V, m] = v
-            st[L_VR, m] = st[R_VR, i]
-            st[L_Z, m] = st[R_Z, i]
-            st[L_PB, m] = _actuate(st[R_PB, i], st[R_CMD, i], act[0], act[1], act[2])
-            st[L_THETA, m] = st[R_THETA, i]
-            if surface:
-                for j in range(N_SURFACE):
-                    st[L_Q + j, m] = st[R_Q + j, i]
-            st[L_HF, m] = h / parts
-            st[L_PARTS, m] = parts
-            st[L_OK, m] = 1.0
-            st[L_V1, m] = v
-            st[L_VR1, m] = st[R_VR, i]
-            st[L_Z1, m] = st[R_Z, i]
-            m += 1
+    surfaces = _ON if kid == KERNEL_BURCKHARDT or kid == KERNEL_MAGIC_FORMULA else _OFF
+    m, parts_max = _pack_slow(st, act, h, v_fine, surfaces)
     for j in range(parts_max):
         for k in range(m):
             v = st[L_V1, k]
@@ -628,17 +662,7 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
             st[L_V1, k] = v1 if run else v
             st[L_VR1, k] = min(vr1, v1) if run else vr
             st[L_Z1, k] = z1 if run else z
-    for k in range(m):
-        v1 = st[L_V1, k]
-        if st[L_OK, k] != 0.0 and v1 > v_stop:
-            i = int(st[L_CAR, k])
-            st[R_X, i] += h * 0.5 * (st[L_V, k] + v1)
-            st[R_T, i] += h
-            st[R_V, i] = v1
-            st[R_VR, i] = st[L_VR1, k]
-            st[R_Z, i] = st[L_Z1, k]
-            st[R_PB, i] = st[L_PB, k]
-            st[R_STATUS, i] = REGULAR
+    _unpack_slow(st, m, h, v_stop)
 
 
 @nb.njit(**_INLINED)
