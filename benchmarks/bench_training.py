@@ -1,9 +1,8 @@
 """PPO training throughput on the batched adapter against SB3's ``DummyVecEnv``, in one
 run, and where the wall-clock goes.
 
-Both runs train one PPO setup (``--config``, default ``train/hyperparams/ppo.yml``; the
-shipped policy's is ``train/hyperparams/experiments/ppo_residual.yml``: its cars, groups,
-agent interface, scaling and history) on ``--models`` (default: all five) for the same
+Both runs train one PPO setup (``--config``, default ``train/hyperparams/ppo.yml``, the
+shipped policy's: its cars, groups, agent interface, scaling and history) on ``--models`` (default: all five) for the same
 number of steps from the same seed; the only difference is the VecEnv under the agent
 interface: :class:`MixedBrakingVecEnv` (one batch, one compiled call, per friction model
 and step: a model's roads are per-car configs of its batch) or ``DummyVecEnv`` of

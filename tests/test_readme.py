@@ -72,13 +72,6 @@ LANES = (
             "python -m train train --algo ppo --config "
             f"{ROOT / 'train/hyperparams/experiments/ppo_residual.yml'} --models parameter_based "
             "--seed 0 --timesteps 2000 --out runs/ppo_residual",
-        "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_residual.yml "
-        "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt --hold-out-surfaces "
-        "dry_cobblestone snow --seed 0 --timesteps 1500000 --out runs/ppo_residual_heldout":
-            "python -m train train --algo ppo --config "
-            f"{ROOT / 'train/hyperparams/experiments/ppo_residual.yml'} --models burckhardt "
-            "--hold-out-surfaces dry_cobblestone snow --seed 0 --timesteps 2000 "
-            "--out runs/ppo_residual_heldout",
         "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_valve.yml "
         "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt magic_formula "
         "--seed 0 --timesteps 1500000 --out runs/ppo_valve":

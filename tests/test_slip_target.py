@@ -91,7 +91,7 @@ def test_interface_round_trip_and_the_rate_interface_still_loads():
 def test_a_short_slip_target_training_run_saves_reloads_and_evaluates(tmp_path):
     """``slip_target: [low, high]`` in the hyperparameters trains on slip-target actions;
     the saved model carries its interface and brakes the plain env through the PI."""
-    base = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())
+    base = yaml.safe_load((HYPERPARAMS_DIR / "experiments" / "ppo_rate.yml").read_text())
     entry = dict(base["QuarterCarBraking-v0"])
     entry.pop("max_pressure_step")
     entry.pop("warm_start")
@@ -115,7 +115,7 @@ def test_a_short_slip_target_training_run_saves_reloads_and_evaluates(tmp_path):
     (("max_pressure_step",), "warm_start needs PPO with rate actions"),
 ])
 def test_slip_target_excludes_rate_actions_and_the_warm_start(tmp_path, capsys, drop, match):
-    base = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())
+    base = yaml.safe_load((HYPERPARAMS_DIR / "experiments" / "ppo_rate.yml").read_text())
     entry = dict(base["QuarterCarBraking-v0"], slip_target=[0.02, 0.38], n_envs=12)
     for key in drop:
         entry.pop(key)
