@@ -47,6 +47,18 @@ atomic increments out of every call; and with ``fastmath={"contract"}``, which o
 LLVM fuse a multiply and an add into one FMA (one rounding instead of two; no other
 fast-math licence), which shortens the chain of dependent operations a single car's
 sub-step waits on.
+
+What compiles, per model: the friction terms, the plant terms and the ROS2 step
+(functions of their own that LLVM inlines where they are called: ``forceinline``), the
+regular pass, the low-speed pass, the scalar ROS2 step and the general sub-step, and the
+entry that calls :func:`advance` (``envs.readout.episode_entry``), which inlines the
+rest of the core (numba's ``inline="always"``). The helpers that do not depend on the
+model (road record, modulator, solve, the state's copies, the observer) are compiled
+once for every model. Numba types a function inlined with ``inline="always"`` again at
+every call site, and optimises and compiles a called function's code again inside every
+caller, so the split is chosen for the fewest of both. LLVM inlines before it fuses
+multiply-adds, so the results are the same to the bit as with every helper inlined by
+numba (``benchmarks/fingerprint.py`` checks it on every model and path).
 """
 
 from __future__ import annotations
@@ -626,9 +638,7 @@ def _low_speed_pass(kid, force, fp, pt, work, c, st, act, h, v_stop, v_fine):
     A car is advanced (``REGULAR``) when none of its parts has a lock-up event (the test
     of :func:`wheel_substep`) or a mode growing too fast for it, and it ends above
     ``v_stop``; the others are left as they were, ``SPECIAL``, for :func:`car_substep`.
-    Distance and time as there: trapezoid of the sub-step's end speeds over ``h``. A
-    function of its own, not inlined: a second inlined copy of the ROS2 step sets off
-    numba's IR scope warnings."""
+    Distance and time as there: trapezoid of the sub-step's end speeds over ``h``."""
     literally(kid)
     surfaces = _ON if kid == KERNEL_BURCKHARDT or kid == KERNEL_MAGIC_FORMULA else _OFF
     m, parts_max = _pack_slow(st, act, h, v_fine, surfaces)
@@ -726,8 +736,9 @@ def param_tuple(fp):
 @nb.njit(inline="always")
 def _substeps(kid, force, fp, pt, work, has_state, c, oc, st, obs, noise, settings):
     """All sub-steps of one control period, then ``mu`` at its end (returned in
-    ``st[R_STATUS]``). Compiled once per model (``kid`` is made a compile-time constant),
-    so that a model's first use compiles only its own formulas."""
+    ``st[R_STATUS]``). Inlined in :func:`advance`; the passes it calls are compiled once
+    per model (``kid`` is made a compile-time constant with ``literally``), so that a
+    model's first use compiles only its own formulas."""
     act = (settings[S_LAG], settings[S_BUILD], settings[S_DUMP])
     switch = int(settings[S_SWITCH])
     n_sub = int(settings[S_N_SUB])
@@ -876,6 +887,7 @@ def _advance(
 # 0 gives inf or nan), multiply-add fusion (module docstring).
 KERNEL_OPTIONS = {"error_model": "numpy", "_nrt": False, "fastmath": {"contract"}}
 advance = nb.njit(cache=True, **KERNEL_OPTIONS)(_advance)
-# The same for a compiled caller with KERNEL_OPTIONS to inline (numba's IR): one machine
-# code for the caller and the core, instead of the caller's and again the core's.
+# The same for a compiled caller with KERNEL_OPTIONS to inline (numba's IR): numba links
+# a compiled callee's code into its caller and optimises and compiles it again there, so
+# that a caller of ``advance`` would compile the whole core twice.
 advance_inline = nb.njit(inline="always")(_advance)

@@ -18,13 +18,15 @@ import math
 
 import numba as nb
 import numpy as np
+from numba.core import types
 
 from observer.kernel import E_Y, MU_HAT, N_OBS, OMEGA_HAT, OMEGA_MEAS, V_HAT
 
 from . import core
 from .actions import command, mode_id
+from .friction.registry import FRICTION_MODELS
 from .road import pieces_now
-from .simulator import model_binding
+from .simulator import SOURCES_STAMP, compile_notice, kernel_name, model_binding
 
 OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
 # ``observation="truth"`` (an ablation): the true mu, v and slip in the estimates' slots.
@@ -188,6 +190,15 @@ def chunk_bounds(n: int, chunks: int) -> np.ndarray:
 
 _ENTRIES: dict[tuple, object] = {}
 
+_F1, _F2, _F3 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
+_PIECES = types.Tuple((types.int64[::1], _F2, _F3))  # (rows, starts, values)
+# The types of :func:`episode_entry`'s arguments, as a batch gives them (envs.batch:
+# ``BrakingBatch._args``): C-contiguous float64 arrays, float32 observations, int64 bounds.
+ENTRY_TYPES = (
+    _F1, _F1, _F2, _F2, _F2, _F1, _F1, _F2, _F2, _F2, _F1, _F1, _F2, _F1, _F1, _F1, _F2, _F2,
+    types.float32[:, ::1], types.int64[::1], _PIECES, _PIECES,
+)
+
 
 def compiled_overload(dispatcher, args: tuple):
     """The compiled function of numba ``dispatcher`` for the types of ``args`` (compiled
@@ -222,13 +233,29 @@ def episode_entry(model_cls, threaded: bool = False):
 
     It calls the core itself, not the Simulator's entry. For a built-in kernel the entry
     holds only numbers (:func:`envs.simulator.model_binding`) and numba caches it on disk
-    with the core; a user model's is compiled once per process."""
+    with the core; a user model's is compiled once per process.
+
+    The entry is compiled (or loaded from numba's cache) here, for the argument types of
+    a batch (``ENTRY_TYPES``), once per model class, threading and process; a compile
+    says so once on stderr (:func:`envs.simulator.compile_notice`)."""
     key = (model_cls, threaded)
     if key not in _ENTRIES:
         kid, force, has_state = model_binding(model_cls)
         make = _threaded_entry if threaded else _serial_entry
-        _ENTRIES[key] = make(kid, force, has_state)
+        step = make(kid, force, has_state)
+        with compile_notice(kernel_name(model_cls, threaded), cached=force is None):
+            step.compile(ENTRY_TYPES)
+        _ENTRIES[key] = step
     return _ENTRIES[key]
+
+
+def compile_ahead(models=None, threaded: bool = False) -> None:
+    """Compile (or load from numba's disk cache) the episode entry of each friction model
+    named in ``models`` (default: every registered one), so that no env compiles later
+    in this process, nor, the cache being on disk, in the next ones."""
+    names = list(FRICTION_MODELS) if models is None else list(models)
+    for name in names:
+        episode_entry(FRICTION_MODELS[name], threaded)
 
 
 @nb.njit(inline="always")
@@ -254,9 +281,12 @@ def _scratch(st, ob, lo, hi):
 # code and the values it holds, not by its compile options. The model's id is used in
 # the closure itself (not handed to a helper) so that the core sees it as a constant.
 def _serial_entry(kid, force, has_state):
+    stamp = SOURCES_STAMP
+
     @nb.njit(cache=force is None, **core.KERNEL_OPTIONS)
     def step(fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st, ob, actions, rc,
              v0, d_ref, prev, info, observation, bounds, theta_pieces, surface_pieces):
+        _ = stamp  # a value of the closure: part of numba's cache key
         distance = plant[:, core.X]
         pieces_now(distance, *theta_pieces, theta.reshape((theta.size, 1)))
         pieces_now(distance, *surface_pieces, surface)
@@ -273,9 +303,12 @@ def _serial_entry(kid, force, has_state):
 
 
 def _threaded_entry(kid, force, has_state):
+    stamp = SOURCES_STAMP
+
     @nb.njit(_nrt=False, parallel=True, cache=force is None)
     def step(fp, veh, oc, plant, obs, cmd, theta, surface, noise, settings, st, ob, actions, rc,
              v0, d_ref, prev, info, observation, bounds, theta_pieces, surface_pieces):
+        _ = stamp  # a value of the closure: part of numba's cache key
         distance = plant[:, core.X]
         pieces_now(distance, *theta_pieces, theta.reshape((theta.size, 1)))
         pieces_now(distance, *surface_pieces, surface)

@@ -13,9 +13,14 @@ The surface models take a preset per car: ``Simulator("burckhardt", n=2)`` and
 from __future__ import annotations
 
 import math
+import sys
+import zlib
+from contextlib import contextmanager
+from pathlib import Path
 
 import numba as nb
 import numpy as np
+from numba.core import event
 
 from observer.checks import check_nonnegative, check_positive
 from observer.kernel import (
@@ -43,6 +48,20 @@ DEFAULT_V_STOP = 0.5  # [m/s] stopping speed: the car is frozen there
 DEFAULT_V_FINE = 2.0  # [m/s] below it each sub-step is split in ceil(v_fine/v) parts
 
 _ENTRIES: dict[type, object] = {}
+_CALLED: set[type] = set()  # the model classes whose entry has run (compiled or loaded)
+
+
+def _sources_stamp() -> int:
+    """A checksum of the modules whose compiled code the cached entries hold besides
+    their own (numba keys a cached function by its own file only, and a cached closure
+    also by the values it holds, which include this stamp): an edit to the core, the
+    action map or the road lookup compiles the entries again."""
+    here = Path(__file__).resolve().parent
+    return zlib.crc32(b"".join((here / name).read_bytes()
+                               for name in ("core.py", "actions.py", "road.py")))
+
+
+SOURCES_STAMP = _sources_stamp()
 
 
 def model_binding(model_cls: type[FrictionModel]) -> tuple:
@@ -55,6 +74,51 @@ def model_binding(model_cls: type[FrictionModel]) -> tuple:
     return kid, force, model_cls.has_state
 
 
+class _CompileNotice(event.Listener):
+    """Says once on stderr that ``what`` is being compiled, at the first compile that
+    numba starts (its ``numba:compile`` event: a cache miss, never a load from the disk
+    cache)."""
+
+    compiled = 0  # kernels this process has compiled: the first one also compiles the
+    # helpers every model shares
+
+    def __init__(self, what: str, cached: bool) -> None:
+        self.what = what
+        self.cached = cached
+        self.said = False
+
+    def on_start(self, event) -> None:
+        if self.said:
+            return
+        self.said = True
+        about = 15 if _CompileNotice.compiled == 0 else 8
+        _CompileNotice.compiled += 1
+        after = "cached afterwards" if self.cached else "again in every process"
+        print(f"envs: compiling {self.what} (first use, about {about} s; {after})",
+              file=sys.stderr, flush=True)
+
+    def on_end(self, event) -> None:
+        pass
+
+
+@contextmanager
+def compile_notice(what: str, cached: bool = True):
+    """Within the block, if numba compiles anything, say once on stderr that ``what`` is
+    being compiled (``"the lugre_pseudo_static kernel"``) and that it takes seconds;
+    nothing when it all comes from numba's disk cache. ``cached``: whether numba keeps
+    the result on disk (not for a user model's kernel)."""
+    with event.install_listener("numba:compile", _CompileNotice(what, cached)):
+        yield
+
+
+def kernel_name(model_cls: type[FrictionModel], threaded: bool = False) -> str:
+    """How :func:`compile_notice` names a model's kernel."""
+    kind = "threaded " if threaded else ""
+    if model_cls.kernel_id == KERNEL_USER:
+        return f"the {kind}kernel of user model {model_cls.name!r}"
+    return f"the {kind}{model_cls.name} kernel"
+
+
 def _entry(model_cls: type[FrictionModel]):
     """A compiled entry point with the model bound as constants (:func:`model_binding`).
 
@@ -64,9 +128,11 @@ def _entry(model_cls: type[FrictionModel]):
     model (its ``force`` cannot be pickled)."""
     if model_cls not in _ENTRIES:
         kid, force, has_state = model_binding(model_cls)
+        stamp = SOURCES_STAMP
 
         @nb.njit(cache=force is None, **core.KERNEL_OPTIONS)
         def run(fp, veh, oc, plant, obs, pressure_cmd, theta, surface, noise, settings, st, ob):
+            _ = stamp  # a value of the closure: part of numba's cache key
             core.advance_inline(
                 kid,
                 force,
@@ -319,20 +385,15 @@ class Simulator:
                 noise = self.rng.standard_normal((self.n, self.n_sub))
             else:
                 noise = self._no_noise
-        self._run(
-            self._fp,
-            self._veh,
-            self._oc,
-            self.plant,
-            self.obs,
-            pressure_cmd,
-            self.theta,
-            self.surface_params,
-            noise,
-            self._settings,
-            self._st,
-            self._ob,
-        )
+        args = (self._fp, self._veh, self._oc, self.plant, self.obs, pressure_cmd, self.theta,
+                self.surface_params, noise, self._settings, self._st, self._ob)
+        cls = type(self.model)
+        if cls in _CALLED:
+            self._run(*args)
+            return
+        with compile_notice(kernel_name(cls) + " (Simulator)", cls.kernel_id != KERNEL_USER):
+            self._run(*args)
+        _CALLED.add(cls)
 
     # -- read-outs (views or fresh arrays of shape (n,)) ----------------------------
     v = property(lambda self: self.plant[:, core.V], doc="vehicle speed [m/s]")

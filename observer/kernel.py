@@ -33,17 +33,20 @@ OBS_COLUMNS = ("omega_hat", "v_hat", "nu", "nu_eq", "mu_hat", "e_y", "omega_meas
 G1, G2, K_GAIN, DELTA, TAU_EQ, TAU_MU = range(6)
 
 
-@nb.njit(cache=True, inline="always")
 def filter_lag(h, tau):
     """Exact first-order filter factor ``1 - exp(-h/tau)``; 1 (no filter) for tau = 0."""
     return 1.0 if tau <= 0.0 else -math.expm1(-h / tau)
 
 
-@nb.njit(cache=True, inline="always")
 def observer_constants(op, r, inv_j, sigma_v_g, sigma_w, kb, m, fn, h):
     """The constant tuple of :func:`observer_substep` for step ``h`` [s]: ``(h, g1,
     delta, hk, sigma_v*g, sigma_w/J, kb/J, 4/m, lag_eq, lag_mu, 1/Fn, a, 1/(2a), K/hk)``
-    with ``hk = h*r*K/J`` and ``a = 1 + h*g2``."""
+    with ``hk = h*r*K/J`` and ``a = 1 + h*g2``.
+
+    Python, computed once per simulator (``envs.simulator``): the core reads the tuple
+    from an array (:func:`observer_tuple`). The arithmetic is IEEE double precision as
+    in compiled code without fused multiply-adds, and ``math.expm1`` is the C library's
+    in both."""
     a = 1.0 + h * op[G2]
     return (
         h,
