@@ -319,6 +319,7 @@ def test_evaluate_writes_the_observer_and_family_tables(tmp_path, monkeypatch, c
             Scenario("b_change", "burckhardt", 1.0, 8.0,
                      surface=((0.0, "dry_asphalt"), (2.0, "snow")))]
     monkeypatch.setitem(SUITES, "tiny", lambda: tiny)
+    monkeypatch.setattr("train.__main__.SUITE_NAMES", (*SUITES,))  # the parser's choices
     assert main(["evaluate", "--policy", "slip_tracking", "--suite", "tiny", "--out",
                  str(tmp_path), "--no-plots"]) == 0
     assert "| friction_model | surface | slip_tracking |" in capsys.readouterr().out
