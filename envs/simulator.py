@@ -91,7 +91,7 @@ class _CompileNotice(event.Listener):
         if self.said:
             return
         self.said = True
-        about = 15 if _CompileNotice.compiled == 0 else 8
+        about = 12 if _CompileNotice.compiled == 0 else 6  # 2-core CI machine
         _CompileNotice.compiled += 1
         after = "cached afterwards" if self.cached else "again in every process"
         print(f"envs: compiling {self.what} (first use, about {about} s; {after})",
