@@ -1,12 +1,16 @@
 """A braking run per friction model: the package's quick demonstration.
 
     python -m envs [--v0 40] [--theta 1]
+    python -m envs --compile
 
 Each built-in model (the seed paper's three on road ``theta``, the surface models on
 their first, dry preset) brakes from free rolling at ``v0`` with two constant
 pressures: "firm", the torque of mu = 0.6 (below the dry peaks at speed: the wheel turns
 until the peak falls below 0.6 as the car slows), and "full" (the env's ``p_max``, 8000
 psi: the wheel locks). Prints stopping distance, stopping time and peak slip.
+
+``--compile`` compiles every built-in model's kernel into numba's disk cache and exits,
+so that no env compiles on its first use later (:func:`envs.readout.compile_ahead`).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import time
 from .config import default_config
 from .friction import SEED_MODELS, SURFACE_MODELS, surfaces
 from .params import VehicleParams
+from .readout import compile_ahead
 from .simulator import Simulator
 
 # Every built-in model with the road it brakes on: its surface preset, or None (theta).
@@ -79,7 +84,14 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description="One braking run per friction model.")
     parser.add_argument("--v0", type=float, default=40.0, help="initial speed [m/s]")
     parser.add_argument("--theta", type=float, default=1.0, help="road: 1 dry, 2.5 wet, 4 icy")
+    parser.add_argument("--compile", action="store_true",
+                        help="compile every built-in model's kernel into numba's cache, then exit")
     args = parser.parse_args(argv)
+    if args.compile:
+        t0 = time.perf_counter()
+        compile_ahead(ROADS)
+        print(f"every built-in kernel is in numba's cache ({time.perf_counter() - t0:.1f} s)")
+        return
     vehicle = VehicleParams()
     pressures = {"firm": vehicle.lock_pressure(0.6), "full": default_config()["p_max"]}
     print(f"Braking from {args.v0} m/s on theta = {args.theta} (stop at 0.5 m/s)")

@@ -27,6 +27,7 @@ PACKAGES = ("observer", "envs", "agents", "train")
 LANES = (
     {
         "python -m envs": "python -m envs --v0 20",
+        "python -m envs --compile": "python -m envs --compile",
         "python -m train paper --out DIR": "python -m train paper --out paper --quick",
         "python -m train evaluate --policy slip_tracking slip_tracking_oracle peak_seeking "
         "peak_tracking_oracle rule_based full_pressure --suite standard --out runs/eval":

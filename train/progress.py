@@ -6,8 +6,8 @@ tqdm bar, also on stderr; stdout keeps the results (tables, saved paths). A comm
 clock starts when its outermost :func:`timed` function is entered, so that ``demo``'s
 training and evaluation share one clock.
 
-:func:`compile_models` compiles the control-period kernel of each friction model before
-it is first needed, one message per model, instead of silently inside a first step.
+:func:`compile_models` compiles (or loads) the control-period kernel of each friction model
+before it is first needed; the library says which it compiles.
 """
 
 from __future__ import annotations
@@ -68,21 +68,9 @@ def bar_over(items, desc: str, unit: str) -> tqdm:
 
 
 def compile_models(models) -> None:
-    """Compile the control period of each friction model (by name) that this process has
-    not compiled yet (:func:`envs.readout.episode_entry`, the one the env and the
-    single-threaded batches share), saying so per model: on first use numba compiles the
-    core for tens of seconds per model, later in about a second from its disk cache."""
-    import numpy as np
+    """Compile, or load from numba's disk cache, the control-period kernel of each friction
+    model (by name) before the work starts (:func:`envs.readout.compile_ahead`); the
+    library says on stderr which kernel it compiles, and nothing when it loads them."""
+    from envs.readout import compile_ahead
 
-    from agents.sb3_vec_env import BrakingVecEnv
-    from envs.friction import FRICTION_MODELS
-    from envs.readout import episode_entry
-
-    todo = [m for m in models if not episode_entry(FRICTION_MODELS[m]).signatures]
-    for k, model in enumerate(todo, 1):
-        say(f"compiling the core for {model} ({k} of {len(todo)}; tens of seconds on first "
-            "use, about a second from numba's cache)")
-        env = BrakingVecEnv(1, full_info=False, friction_model=model)
-        env.reset()
-        env.step(np.zeros((1, 1), dtype=np.float32))
-        env.close()
+    compile_ahead(models)
