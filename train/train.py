@@ -10,7 +10,7 @@ groups of cars: every friction model in ``--models`` (default: the five built-in
 {a road sampled in theta (1, 4), dry-to-icy after 30 m, icy-to-dry after 20 m, theta
 (1, 4) with 3 % wheel-speed noise}
 (the surface models: {a preset drawn per episode, a grippy-to-slippery and a
-slippery-to-grippy change, a drawn preset with 3 % noise}: :func:`surface_roads`),
+slippery-to-grippy change, a drawn preset with 3 % noise}: :func:`train.roads.surface_roads`),
 speeds v0 in (20, 40) m/s. ``n_envs`` (the cars) must split evenly over the groups
 (:func:`check_n_envs`; absent: one car a group). The run folder keeps ``run.json``
 (arguments, hyperparameters, groups, command line, package version), TensorBoard logs
@@ -62,13 +62,7 @@ from envs import ENV_ID
 from envs.actions import valve_steps
 from envs.batch import CAR_KEYS
 from envs.config import resolve_config
-from envs.friction import (
-    FRICTION_MODELS,
-    SEED_MODELS,
-    SURFACE_MODELS,
-    make_friction_model,
-    surfaces,
-)
+from envs.friction import FRICTION_MODELS, SEED_MODELS, SURFACE_MODELS
 
 from . import ALGO_CLASSES, check_torch_threads, progress
 from .checkpoints import (
@@ -79,49 +73,13 @@ from .checkpoints import (
     replay_buffer_path,
 )
 from .cli import prepare_out
+from .roads import THETA_ROADS, training_groups
 from .warm_start import warm_start
 
 ALGOS = tuple(ALGO_CLASSES)
 OFF_POLICY = ("sac", "td3")  # their checkpoints keep the replay buffer
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
-ROADS = {
-    "range": {"theta": (1.0, 4.0)},
-    "dry_to_icy": {"theta": [(0.0, 1.0), (30.0, 4.0)]},
-    "icy_to_dry": {"theta": [(0.0, 4.0), (20.0, 1.0)]},
-    "noise": {"theta": (1.0, 4.0), "omega_noise": 0.03, "observer": {"tau_mu": 0.05}},
-}
-# The surface models' roads (theta 1): a preset drawn per episode, a grippy-to-slippery
-# and a slippery-to-grippy change, and the drawn preset under 3 % noise; the two presets of
-# the changes per model.
 TRAINING_MODELS = (*SEED_MODELS, *SURFACE_MODELS)  # trained on by default: every built-in
-SURFACE_CHANGES = {"burckhardt": ("dry_asphalt", "snow"), "magic_formula": ("dry", "snow")}
-
-
-def surface_roads(model: str, held_out=()) -> dict[str, dict]:
-    """The training roads of surface model ``model`` (``SURFACE_CHANGES`` names its two
-    presets of the changes; every preset is drawn in the others). Presets in
-    ``held_out`` are never trained on: they leave the draws, and a change to or from one
-    uses instead the kept preset whose peak friction (20 m/s) is nearest to it."""
-    every = [p for p in surfaces(model) if p not in held_out]
-    if not every:
-        raise ValueError(f"--hold-out-surfaces holds out every preset of {model!r}; keep one "
-                         f"of {list(surfaces(model))}")
-
-    def kept(preset: str) -> str:
-        if preset not in held_out:
-            return preset
-        peak = {p: make_friction_model(model, surface=p).peak(20.0, 1.0)[1]
-                for p in surfaces(model)}
-        return min(every, key=lambda p: abs(peak[p] - peak[preset]))
-
-    grip, slippery = (kept(p) for p in SURFACE_CHANGES[model])
-    return {
-        "presets": {"theta": 1.0, "surface": every},
-        "grip_to_slippery": {"theta": 1.0, "surface": [(0.0, grip), (25.0, slippery)]},
-        "slippery_to_grip": {"theta": 1.0, "surface": [(0.0, slippery), (15.0, grip)]},
-        "noise": {"theta": 1.0, "surface": every, "omega_noise": 0.03,
-                  "observer": {"tau_mu": 0.05}},
-    }
 
 
 def hyperparams_path(algo: str, config: Path | None = None) -> str:
@@ -185,23 +143,6 @@ def parse_env_kwargs(pairs: list[str]) -> dict:
         out[key] = yaml.safe_load(value)
     resolve_config(out)  # raises naming the key and value
     return out
-
-
-def training_groups(models, env_kwargs: dict, held_out=()) -> list[dict]:
-    """The env configs trained on (module docstring); ``env_kwargs`` override them;
-    ``held_out``: surface presets not trained on (:func:`surface_roads`), each a preset
-    of one of the surface models in ``models``."""
-    presets = {p for m in models if m in SURFACE_CHANGES for p in surfaces(m)}
-    unknown = [p for p in held_out if p not in presets]
-    if unknown:
-        raise ValueError(f"--hold-out-surfaces: {unknown} are not presets of the surface "
-                         f"models trained on; valid: {sorted(presets)}")
-    groups = []
-    for model in models:
-        roads = surface_roads(model, held_out) if model in SURFACE_CHANGES else ROADS
-        for road in roads.values():
-            groups.append({"friction_model": model, "v0": (20.0, 40.0), **road, **env_kwargs})
-    return groups
 
 
 def make_env(groups: list[dict], n_envs: int, seed: int,
@@ -460,7 +401,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     or ``overwrite``, which first removes an earlier run's outputs there
     (:func:`train.cli.prepare_out`), before anything else. ``resume``: a checkpoint or a
     run folder (:func:`resolve_resume`). ``held_out``: surface presets never trained on
-    (:func:`surface_roads`). Phases and progress go to stderr (:mod:`train.progress`).
+    (:func:`train.roads.surface_roads`). Phases and progress go to stderr (:mod:`train.progress`).
 
     An interrupt (Ctrl-C) during training saves a checkpoint of the steps done where the
     periodic ones go (:func:`save_checkpoint`) and raises :class:`TrainingInterrupted`
@@ -495,7 +436,7 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
         if resume is not None:
             model = cls.load(resume, device="cpu", tensorboard_log=str(out / "tb"))
         progress.say(f"setting up {name} in {out}: {n_envs} cars over {len(groups)} "
-                     f"groups ({len(models)} friction models x {len(ROADS)} roads)")
+                     f"groups ({len(models)} friction models x {len(THETA_ROADS)} roads)")
         progress.compile_models(models)
         interface = rate_interface(params, groups, n_envs, seed, model)
         warm = params.pop("warm_start", None)
