@@ -1,17 +1,19 @@
 # sb3-contrib's RecurrentPPO (pip install "abs-smo-gym[recurrent]") per environment id,
 # laid out like ppo.yml; "default" otherwise. The setup is PPO's default one (ppo.yml:
 # residual actions on peak_seeking, scaled observations with their history) with an
-# LSTM between the input and the actor's layers, so that
-# the agent may remember what the friction curve did earlier in the stop. Measured
-# results: docs/learning.md.
+# LSTM between the input and the actor's layers, so that the agent may remember what the
+# friction curve did earlier in the stop. Keys: ppo.yml's header (but warm_start, PPO
+# only). Measured results: docs/learning.md.
 QuarterCarBraking-v0:
   n_envs: 40
   policy: MlpLstmPolicy
   env_kwargs: {reward_energy_weight: 1.0}
-  residual_rate: 0.1                        # [1/s]
-  residual_offset: 0.05                     # [-]
-  scale_observations: true
-  obs_history: 3
+  interface:
+    kind: residual
+    rate: 0.1                               # [1/s]
+    offset: 0.05                            # [-]
+    scale_observations: true
+    history: 3
   n_steps: 128
   batch_size: 1280
   n_epochs: 5

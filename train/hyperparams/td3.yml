@@ -1,12 +1,12 @@
 # TD3 hyperparameters of python -m train train per environment id (laid out like
-# rl-baselines3-zoo's); "default" otherwise. rl_zoo3 reads zoo/td3.yml instead.
+# rl-baselines3-zoo's); "default" otherwise: rate actions (agents.pressure_rate), as
+# ppo_rate.yml's. Keys: ppo.yml's header (but warm_start, PPO only). rl_zoo3 reads
+# zoo/td3.yml instead.
 QuarterCarBraking-v0:
   n_envs: 20            # one car per training group (5 models x 4 roads)
   policy: MlpPolicy
   env_kwargs: {reward_energy_weight: 1.0}   # as PPO's (ppo.yml)
-  max_pressure_step: 0.05
-  scale_observations: true
-  obs_history: 3
+  interface: {kind: rate, max_step: 0.05, scale_observations: true, history: 3}
   learning_rate: 1.0e-3
   buffer_size: 300000
   batch_size: 256
