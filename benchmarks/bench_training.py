@@ -31,13 +31,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
 import envs
 from envs.friction import SEED_MODELS, SURFACE_MODELS
+from train.roads import training_groups
 from train.train import (
     HYPERPARAMS_DIR,
     load_hyperparams,
     make_env,
     policy_of,
     rate_interface,
-    training_groups,
 )
 
 ALL_MODELS = (*SEED_MODELS, *SURFACE_MODELS)

@@ -13,7 +13,8 @@ from envs import ENV_ID
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
 from envs.road import piece_table, pieces_now
-from train.train import TRAINING_MODELS, make_env, merge_groups, training_groups
+from train.roads import training_groups
+from train.train import TRAINING_MODELS, make_env, merge_groups
 
 SHORT = dict(v0=(4.0, 9.0), reward_energy_weight=0.5)  # many episodes in a few periods
 LUGRE_CARS = [

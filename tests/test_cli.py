@@ -37,6 +37,7 @@ COMMANDS = {
     "demo": ["demo", "--suite", "quick"],
     "paper": ["paper", "--quick"],
     "sweep": ["sweep", "--config", str(ROOT / "train" / "sweeps" / "smoke.yml")],
+    "study": ["study", "--runs", "a"],
 }
 REFUSAL = (r"^error: --out '.*full' is not empty \(notes\.txt\); give --overwrite to replace "
            r"the {} command's files there(, --resume [^,]+)?, or another folder$")
@@ -61,20 +62,15 @@ def test_every_command_refuses_a_non_empty_out_before_any_heavy_import(tmp_path)
     full = tmp_path / "full"
     full.mkdir()
     (full / "notes.txt").write_text("mine")
-    study = ["--runs", "a", "--out", str(full)]
     code = (
         "import contextlib, io, json, sys\n"
         "from train.__main__ import main\n"
-        "from train.study import main as study\n"
         f"commands = {json.dumps(COMMANDS)}\n"
         "codes = {}\n"
         "for name, argv in commands.items():\n"
         "    err = io.StringIO()\n"
         "    with contextlib.redirect_stderr(err):\n"
         f"        codes[name] = main(argv + ['--out', {str(full)!r}]), err.getvalue()\n"
-        "err = io.StringIO()\n"
-        "with contextlib.redirect_stderr(err):\n"
-        f"    codes['study'] = study({study!r}), err.getvalue()\n"
         "heavy = {'numba', 'torch', 'ray', 'stable_baselines3', 'envs'} & set(sys.modules)\n"
         "print(json.dumps({'codes': codes, 'heavy': sorted(heavy)}))\n"
     )
@@ -88,6 +84,17 @@ def test_every_command_refuses_a_non_empty_out_before_any_heavy_import(tmp_path)
         assert re.match(REFUSAL.format(name), err.strip()) and err.count("\n") == 1, err
     assert [p.name for p in full.iterdir()] == ["notes.txt"]  # nothing written
     assert time.perf_counter() - start < 60
+
+
+@pytest.mark.parametrize("command", ["study", "ship"])
+def test_study_and_ship_are_subcommands_of_python_m_train(command, tmp_path):
+    """``python -m train study --help`` and ``python -m train ship --help`` in a fresh
+    interpreter, outside the repository."""
+    done = subprocess.run([sys.executable, "-m", "train", command, "--help"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(f"usage: python -m train {command} ")
+    assert "--overwrite" in done.stdout
 
 
 def test_out_naming_a_file_is_one_line(tmp_path, capsys):
@@ -261,10 +268,8 @@ def test_the_latest_complete_checkpoint_skips_torn_ones_and_needs_the_replay_buf
 
 def test_ship_refuses_to_replace_a_shipped_policy_unless_told(tmp_path, capsys):
     from agents.pretrained import POLICIES_DIR
-    from train.ship import main as ship
-
     before = (POLICIES_DIR / "ppo.json").read_bytes()
-    assert ship([str(tmp_path / "model.zip"), "--name", "ppo", "--command", "x"]) == 2
+    assert main(["ship", str(tmp_path / "model.zip"), "--name", "ppo", "--command", "x"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: --name 'ppo': the package ships a policy of that name "
                           "already (ppo.zip, ppo.json in ") and err.count("\n") == 1

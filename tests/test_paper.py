@@ -48,7 +48,7 @@ def test_files_are_written(quick_run):
 def test_csv_has_the_columns_and_matches_the_returned_rows(quick_run):
     out, rows, returned = quick_run
     with open(out / "convergence.csv", newline="") as f:
-        assert tuple(csv.reader(f).__next__()) == paper.COLUMNS
+        assert tuple(csv.reader(f).__next__()) == paper.CONVERGENCE_COLUMNS
     assert [r["scenario"] for r in returned] == [NOISE_FREE, NOISY]
     for r in returned:
         assert float(rows[r["scenario"]]["mu_err_rms"]) == pytest.approx(r["mu_err_rms"], 1e-6)

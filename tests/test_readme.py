@@ -47,8 +47,8 @@ LANES = (
         "standard --out runs/eval_ppo":
             "python -m train evaluate --policy runs/ppo_s0/final_model.zip slip_tracking "
             "--suite quick --out runs/eval_ppo",
-        "python -m train.study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study":
-            "python -m train.study --runs runs/ppo_s0 runs/ppo_heldout_pb --suite quick "
+        "python -m train study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study":
+            "python -m train study --runs runs/ppo_s0 runs/ppo_heldout_pb --suite quick "
             "--out runs/study",
     },
     {

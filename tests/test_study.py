@@ -1,8 +1,10 @@
-"""The seed study's table (train.study) on hand-made evaluation rows."""
+"""The seed study (``python -m train study``): its table on hand-made evaluation rows, and
+its one-line errors."""
 
 import pytest
 
-from train.study import main, seed_table
+from train.__main__ import main
+from train.study import seed_table
 
 
 def _row(policy, model, ratio, locked=0.0):
@@ -28,8 +30,15 @@ def test_seed_table_gives_per_run_means_their_spread_and_the_worst_episode():
 
 
 def test_missing_run_folder_is_a_clear_error(tmp_path, capsys):
-    assert main(["--runs", str(tmp_path / "nope"), "--out", str(tmp_path / "o")]) == 2
+    assert main(["study", "--runs", str(tmp_path / "nope"), "--out", str(tmp_path / "o")]) == 2
     assert "final_model.zip' does not exist" in capsys.readouterr().err
+
+
+def test_sweep_config_without_a_sweep_is_a_usage_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["study", "--runs", "a", "--sweep-config", "c0", "--out", str(tmp_path / "o")])
+    assert stop.value.code == 2
+    assert "--sweep-config needs --sweep" in capsys.readouterr().err
 
 
 def _sweep_folder(tmp_path, rows):
@@ -70,6 +79,6 @@ def test_study_of_a_sweep_folder_errors_are_one_line(tmp_path, capsys, argv, mat
     folder = _sweep_folder(tmp_path, [("c0_s0", "c0", "finished"), ("c1_s0", "c1", "finished")])
     argv = [str(folder) if a == "SWEEP" else str(tmp_path / a) if a == "nope" else a
             for a in argv]
-    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    assert main(["study", *argv, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert match in err and len(err.strip().splitlines()) == 1, err

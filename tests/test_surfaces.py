@@ -430,14 +430,14 @@ def test_peak_tracking_oracle_reads_each_cars_surface():
 
 def test_training_and_paper_accept_the_surface_models():
     from train import paper
-    from train.train import training_groups
+    from train.roads import training_groups
 
     for group in training_groups(SURFACE_MODELS, {}):
         assert resolve_config(group)["friction_model"].name in SURFACE_MODELS
     runs = paper.scenarios(models=["magic_formula", "burckhardt"])
     assert [r.model for r in runs[:3]] == ["magic_formula"] * 3 and len(runs) == 7
     assert runs[-1].model == "magic_formula" and runs[-1].noise > 0
-    trace = paper.simulate(paper.Scenario("burckhardt", 2.0, duration=0.2))
+    trace = paper.simulate(paper.PaperScenario("burckhardt", 2.0, duration=0.2))
     assert trace["t"][-1] == pytest.approx(0.2) and np.all(np.isfinite(trace["mu_hat"]))
     with pytest.raises(ValueError, match=r"unknown friction model\(s\) \['slush'\]"):
         paper.scenarios(models=["slush"])

@@ -109,7 +109,7 @@ def test_unknown_algorithm_is_rejected(tmp_path):
 def test_surface_models_train_on_every_preset_and_their_changes():
     from envs.config import resolve_config
     from envs.friction import surfaces
-    from train.train import training_groups
+    from train.roads import training_groups
 
     groups = training_groups(["burckhardt", "parameter_based"], {"v0": (15.0, 45.0)})
     assert len(groups) == 8
@@ -123,7 +123,7 @@ def test_surface_models_train_on_every_preset_and_their_changes():
 
 
 def test_held_out_surfaces_leave_the_draws_and_their_changes_use_the_nearest_kept_preset():
-    from train.train import training_groups
+    from train.roads import training_groups
 
     groups = training_groups(["burckhardt", "parameter_based"], {}, ("dry_cobblestone", "snow"))
     draws = ["dry_asphalt", "wet_asphalt", "dry_concrete", "wet_cobblestone", "ice"]

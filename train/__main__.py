@@ -1,16 +1,19 @@
-"""``python -m train {demo,evaluate,train,sweep,paper} ...``: the project's experiment commands.
+"""``python -m train {demo,evaluate,train,sweep,study,ship,paper} ...``: the project's
+experiment commands.
 
-Each command checks its ``--out`` and the installed extras first (:mod:`train.cli`), before
-it imports the env (numba), torch or Ray: a non-empty ``--out`` is refused unless
-``--overwrite`` (which removes that command's own outputs there first; other files stay)
-or, for ``train`` and ``sweep``, ``--resume``. Bad input is one line on stderr and exit
-code 2; an interrupt (Ctrl-C) is one line and exit code 130, ``train`` having saved a
-checkpoint and named the command that continues from it.
+Each command checks its ``--out`` (``ship``: its ``--name``) and the installed extras
+first (:mod:`train.cli`), before it imports the env (numba), torch or Ray: a non-empty
+``--out`` is refused unless ``--overwrite`` (which removes that command's own outputs there
+first; other files stay) or, for ``train`` and ``sweep``, ``--resume``; ``ship`` replaces
+the shipped policy of its ``--name`` only with ``--overwrite``. Bad input is one line on
+stderr and exit code 2; an interrupt (Ctrl-C) is one line and exit code 130, ``train``
+having saved a checkpoint and named the command that continues from it.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
@@ -27,6 +30,7 @@ from .cli import (
     require_extras,
     sweep_unstarted,
 )
+from .study import CHECKPOINTS, STUDY_BASELINES
 
 PROG = "python -m train"
 
@@ -96,6 +100,31 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
                     "--max-failures); finished trials are not run again")
     sw.add_argument("--verbose", action="store_true",
                     help="show Ray's own status tables and log messages too")
+    st = sub.add_parser("study", help="evaluate several training runs of one setup (seeds) "
+                        "against the baselines", allow_abbrev=False)
+    runs = st.add_mutually_exclusive_group(required=True)
+    runs.add_argument("--runs", nargs="+", type=Path, help="training run folders")
+    runs.add_argument("--sweep", type=Path, help="a sweep folder (python -m train sweep)")
+    st.add_argument("--sweep-config",
+                    help="the sweep's configuration to study (c0, ...; default: its only one)")
+    st.add_argument("--out", type=Path, required=True,
+                    help="output folder (refused when not empty, unless --overwrite)")
+    st.add_argument("--overwrite", action="store_true", help=overwrite_help("study"))
+    st.add_argument("--checkpoint", default="final", choices=sorted(CHECKPOINTS),
+                    help="the model of each run: " + " or ".join(
+                        f"{k} ({v})" for k, v in CHECKPOINTS.items()) + "; default final")
+    st.add_argument("--suite", default="standard", choices=SUITE_NAMES)
+    st.add_argument("--baselines", nargs="*", default=list(STUDY_BASELINES),
+                    metavar="CONTROLLER", help="controllers evaluated beside the runs "
+                    f"(default: {' '.join(STUDY_BASELINES)})")
+    sh = sub.add_parser("ship", help="ship a trained model as a package policy, with its card",
+                        allow_abbrev=False)
+    sh.add_argument("model", type=Path, help="the model's .zip (in its run folder)")
+    sh.add_argument("--name", required=True, help="the shipped policy's name")
+    sh.add_argument("--command", dest="training_command", metavar="COMMAND", required=True,
+                    help="the command that trained it (written on the card)")
+    sh.add_argument("--overwrite", action="store_true",
+                    help="replace the shipped policy of that name (its .zip and .json)")
     de = sub.add_parser("demo", help="train a small PPO policy and compare it with the "
                         "baselines (the main job)", allow_abbrev=False)
     de.add_argument("--timesteps", type=int, default=400_000)
@@ -120,8 +149,13 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
 
 def first_checks(args) -> None:
     """The checks every command makes before anything else: its ``--out``
-    (:func:`train.cli.prepare_out`) and the extras it needs."""
-    if args.command == "train":
+    (:func:`train.cli.prepare_out`; ``ship``: its ``--name``, :func:`train.ship.check_name`)
+    and the extras it needs."""
+    if args.command == "ship":
+        from .ship import check_name
+
+        check_name(args.name, args.overwrite)
+    elif args.command == "train":
         prepare_out(args.out, "train", overwrite=args.overwrite,
                     resume=args.resume is not None, resume_hint="--resume CKPT to continue a run")
     elif args.command == "sweep":
@@ -162,6 +196,17 @@ def run(args) -> int:
                         verbose=args.verbose, overwrite=args.overwrite)
         if any(r["status"] != "finished" for r in records):
             return 1
+    elif args.command == "study":
+        from .study import study
+        from .sweep_report import sweep_runs
+
+        runs = args.runs or sweep_runs(args.sweep, args.sweep_config)
+        study(runs, args.out, args.checkpoint, args.suite, args.baselines, args.overwrite)
+    elif args.command == "ship":
+        from .ship import ship
+
+        card = ship(args.model, args.name, args.training_command, args.overwrite)
+        print(json.dumps(card["standard_suite"], indent=2))
     elif args.command == "evaluate":
         from .evaluate import evaluate
 
@@ -218,14 +263,19 @@ def interrupted(args, parsers: dict, err: KeyboardInterrupt) -> str:
     if args.command == "sweep":
         return (f"interrupted: continue the sweep with: {PROG} sweep --out "
                 f"{shlex.quote(str(args.out))} --resume")
-    if args.command == "evaluate":
+    if args.command in ("evaluate", "study"):
         return f"interrupted: {args.out}/results.csv holds the episodes finished so far"
+    if args.command == "ship":
+        return (f"interrupted: {args.name!r} is shipped only once its evaluation has "
+                "finished and its card is written")
     return f"interrupted: {args.out} holds the scenarios finished so far"
 
 
 def main(argv=None) -> int:
     parser, parsers = build_parser()
     args = parser.parse_args(argv)
+    if args.command == "study" and args.sweep_config is not None and args.sweep is None:
+        parsers["study"].error("--sweep-config needs --sweep")
     try:
         first_checks(args)
         return run(args)

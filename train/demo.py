@@ -38,7 +38,7 @@ from .cli import prepare_out
 from .evaluate import PRETRAINED_PREFIX, evaluate, unique_labels
 from .train import train
 
-BASELINES = ("slip_tracking", "peak_seeking", "rule_based", "full_pressure")
+DEMO_BASELINES = ("slip_tracking", "peak_seeking", "rule_based", "full_pressure")
 DEMO_TIMESTEPS = 400_000
 EVAL_EVERY = 100_000  # [steps] the fewest between periodic evaluations (12 stops each)
 COMPARED = ("slip_tracking", "peak_seeking")  # the baselines the trained policy's line names
@@ -92,7 +92,7 @@ def demo(out: Path, timesteps: int = DEMO_TIMESTEPS, pretrained: bool = False,
         progress.say(f"demo: trained in {progress.elapsed() - start:.0f} s: {final}")
         policies.append(str(final))
     policies += [PRETRAINED_PREFIX + name for name in pretrained_names()]
-    policies += list(BASELINES)
+    policies += list(DEMO_BASELINES)
     progress.say(f"demo: evaluating {', '.join(policies)} on the {suite!r} suite")
     rows = evaluate(policies, suite, out / "evaluation", seed=seed)
     if not pretrained:

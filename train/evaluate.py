@@ -224,7 +224,7 @@ def summarize(rows: list[dict]) -> list[dict]:
     return out
 
 
-def markdown_table(summary: list[dict]) -> str:
+def summary_markdown(summary: list[dict]) -> str:
     head = ("policy", "friction_model", "episodes", "mean_distance_m", "mean_ratio",
             "worst_ratio", "locked_fraction", "mu_hat_rmse", "v_hat_rmse")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -405,7 +405,7 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
         writer = csv.DictWriter(fh, fieldnames=list(summary[0]))
         writer.writeheader()
         writer.writerows(summary)
-    table = (markdown_table(summary)
+    table = (summary_markdown(summary)
              + "\n\nDistance ratio to the ABS ideal (slip <= lock_slip), mean / worst:"
              + "\n\n" + side_by_side(summary))
     observer = observer_by_surface(rows, scenarios)

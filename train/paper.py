@@ -105,7 +105,7 @@ MEDIAN_SAMPLES = 5  # noisy run: running-median length [control periods]
 SETTLE_START = 0.05  # [s] start of the settled window, after the reaching phase (~30 ms)
 FILTER_SETTLE = 6.0  # the window starts FILTER_SETTLE mu_hat filter time constants later
 
-COLUMNS = (
+CONVERGENCE_COLUMNS = (
     "scenario",
     "model",
     "theta",
@@ -144,9 +144,9 @@ SIGNALS = (
 
 
 @dataclass(frozen=True)
-class Scenario:
-    """One braking run: friction model, road ``theta``, noise fraction, mu_hat filter
-    ``tau_mu`` [s] and length ``duration`` [s]."""
+class PaperScenario:
+    """One of the seed paper's braking runs: friction model, road ``theta``, noise
+    fraction, mu_hat filter ``tau_mu`` [s] and length ``duration`` [s]."""
 
     model: str
     theta: float
@@ -161,7 +161,7 @@ class Scenario:
         return stem if self.noise == 0 else f"{stem}_noise{100 * self.noise:g}pct"
 
 
-def scenarios(quick: bool = False, models=MODELS) -> list[Scenario]:
+def scenarios(quick: bool = False, models=MODELS) -> list[PaperScenario]:
     """The paper's runs (nine noise-free, one noisy, for the seed's three ``models``), or
     the reduced ``--quick`` set; the noisy run and the quick set use the first model.
     ``models``: registered friction model names (a ``ValueError`` lists them)."""
@@ -174,11 +174,11 @@ def scenarios(quick: bool = False, models=MODELS) -> list[Scenario]:
     noisy = {"noise": NOISE, "tau_mu": TAU_MU_NOISY}
     if quick:
         return [
-            Scenario(models[0], 1.0, duration=QUICK_DURATION),
-            Scenario(models[0], 1.0, duration=QUICK_DURATION, **noisy),
+            PaperScenario(models[0], 1.0, duration=QUICK_DURATION),
+            PaperScenario(models[0], 1.0, duration=QUICK_DURATION, **noisy),
         ]
-    runs = [Scenario(m, th) for m in models for th in THETAS]
-    return runs + [Scenario(models[0], 1.0, **noisy)]
+    runs = [PaperScenario(m, th) for m in models for th in THETAS]
+    return runs + [PaperScenario(models[0], 1.0, **noisy)]
 
 
 def seed_model(model: str) -> FrictionModel:
@@ -203,7 +203,7 @@ def _sample(sim: Simulator) -> list[float]:
     return [float(getattr(sim, "time" if name == "t" else name)[0]) for name in SIGNALS]
 
 
-def simulate(sc: Scenario, seed: int = 0) -> dict[str, np.ndarray]:
+def simulate(sc: PaperScenario, seed: int = 0) -> dict[str, np.ndarray]:
     """Run ``sc`` from the paper's initial mismatch; returns each signal of SIGNALS as an
     array over the control instants, t = 0 included (SI units, pressure in psi)."""
     vehicle = VehicleParams()
@@ -297,8 +297,8 @@ def decay_rate(t: np.ndarray, e: np.ndarray) -> float:
     return float(-np.polyfit(t[ok], np.log(np.abs(e[ok])), 1)[0])
 
 
-def convergence_row(sc: Scenario, tr: dict) -> dict:
-    """The scenario's row of the convergence table (COLUMNS)."""
+def convergence_row(sc: PaperScenario, tr: dict) -> dict:
+    """The scenario's row of the convergence table (CONVERGENCE_COLUMNS)."""
     window, start = settled(tr, sc.tau_mu)
     err = (tr["mu_hat"] - tr["mu"])[window]
     fit = window & before_lock(tr)
@@ -332,7 +332,7 @@ def _shade_lock(ax, tr: dict, label: bool = False) -> None:
         ax.axvspan(t0, t1, color="0.85", zorder=0, label=name)
 
 
-def _title(sc: Scenario) -> str:
+def _title(sc: PaperScenario) -> str:
     noise = f", {100 * sc.noise:g} % noise, tau_mu = {sc.tau_mu:g} s" if sc.noise else ""
     return f"{sc.model}, theta = {sc.theta:g}{noise}"
 
@@ -390,7 +390,7 @@ def _plot_friction(ax, tr: dict) -> None:
     ax.set_ylim(-0.1, 1.3 * max(np.max(tr["mu"]), 0.1))
 
 
-def plot_scenario(sc: Scenario, tr: dict, path: Path) -> None:
+def plot_scenario(sc: PaperScenario, tr: dict, path: Path) -> None:
     """Six panels like seed Figs 2-4, 6, 8, 10: omega, v, |e_y|, e_v, Pb and mu against t;
     the locked-wheel interval shaded."""
     fig = Figure(figsize=(11, 10), layout="constrained")
@@ -412,7 +412,7 @@ def plot_scenario(sc: Scenario, tr: dict, path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def plot_mu_stack(model: str, runs: list[tuple[Scenario, dict]], path: Path) -> None:
+def plot_mu_stack(model: str, runs: list[tuple[PaperScenario, dict]], path: Path) -> None:
     """mu and mu_hat against time for each theta, stacked (seed Figs 5, 7, 9)."""
     fig = Figure(figsize=(9, 2.6 * len(runs) + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(runs), 1, sharex=True))
@@ -440,18 +440,18 @@ def _csv_cell(value):
     return f"{value:.7g}" if isinstance(value, float) else value
 
 
-def markdown_table(rows: list[dict]) -> str:
+def convergence_markdown(rows: list[dict]) -> str:
     """The convergence table in markdown (one row per scenario)."""
-    head = [c for c in COLUMNS if c != "scenario"]
+    head = [c for c in CONVERGENCE_COLUMNS if c != "scenario"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(_fmt(r[c]) for c in head) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
 
-def write_tables(rows: list[dict], out: Path) -> None:
+def write_convergence(rows: list[dict], out: Path) -> None:
     """(Re)write ``convergence.csv`` and ``convergence.md`` with the rows so far."""
     with open(out / "convergence.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=CONVERGENCE_COLUMNS)
         writer.writeheader()
         writer.writerows({k: _csv_cell(v) for k, v in row.items()} for row in rows)
     notes = (
@@ -461,17 +461,17 @@ def write_tables(rows: list[dict], out: Path) -> None:
         "(`t_lock_s`); `ev_rate_full_run_1_s`: fit over the whole run. `locked_s`: total "
         "time with the wheel locked (friction not observable).\n"
     )
-    (out / "convergence.md").write_text(markdown_table(rows) + notes)
+    (out / "convergence.md").write_text(convergence_markdown(rows) + notes)
 
 
-def save_trace(sc: Scenario, tr: dict, out: Path) -> None:
+def save_trace(sc: PaperScenario, tr: dict, out: Path) -> None:
     """``traces/<scenario>.npz``: every signal plus the scenario's settings."""
     (out / "traces").mkdir(exist_ok=True)
     meta = {k: np.array(v) for k, v in asdict(sc).items()}
     np.savez_compressed(out / "traces" / f"{sc.name}.npz", **tr, **meta)
 
 
-def write_run_info(out: Path, quick: bool, seed: int, runs: list[Scenario],
+def write_run_info(out: Path, quick: bool, seed: int, runs: list[PaperScenario],
                    models=MODELS) -> None:
     """``run.json``: what reproduces the run (arguments, scenarios, seed, version)."""
     command = f"python -m train paper --out {out} --seed {seed}" + (" --quick" if quick else "")
@@ -511,10 +511,10 @@ def reproduce(out: Path, quick: bool = False, seed: int = 0, models=MODELS,
         save_trace(sc, tr, out)
         plot_scenario(sc, tr, out / f"{sc.name}.png")
         rows.append(convergence_row(sc, tr))
-        write_tables(rows, out)
+        write_convergence(rows, out)
         if sc.noise == 0:
             done.setdefault(sc.model, []).append((sc, tr))
             plot_mu_stack(sc.model, done[sc.model], out / f"mu_{sc.model}.png")
-    print(markdown_table(rows))
+    print(convergence_markdown(rows))
     print(f"{len(runs)} scenarios in {time.perf_counter() - t0:.1f} s; files in {out}")
     return rows

@@ -1,6 +1,6 @@
 """Ship a trained model as a package policy, with its card.
 
-    python -m train.ship runs/ppo_s0/final_model.zip --name ppo [--overwrite]
+    python -m train ship runs/ppo_s0/final_model.zip --name ppo [--overwrite]
         --command "python -m train train --algo ppo --seed 0 --timesteps 3000000 --out runs/ppo_s0"
 
 Copies the model to ``agents/policies/<name>.zip`` and writes ``<name>.json``: the
@@ -14,15 +14,11 @@ is replaced only with ``--overwrite``.
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import json
 import shutil
-import sys
 import tempfile
 from pathlib import Path
-
-from .cli import MissingExtraError, require_extras
 
 # agents and train.evaluate (the env, torch) are imported when a model is shipped, after
 # the command's arguments are checked
@@ -79,25 +75,3 @@ def ship(model: Path, name: str, command: str, overwrite: bool = False) -> dict:
     (POLICIES_DIR / f"{name}.json").write_text(json.dumps(card, indent=2) + "\n")
     return card
 
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m train.ship")
-    parser.add_argument("model", type=Path)
-    parser.add_argument("--name", required=True)
-    parser.add_argument("--command", required=True, help="the command that trained it")
-    parser.add_argument("--overwrite", action="store_true",
-                        help="replace the shipped policy of that name (its .zip and .json)")
-    args = parser.parse_args(argv)
-    try:
-        check_name(args.name, args.overwrite)
-        require_extras("rl", what="python -m train.ship")
-        card = ship(args.model, args.name, args.command, args.overwrite)
-    except (ValueError, MissingExtraError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    print(json.dumps(card["standard_suite"], indent=2))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
