@@ -67,31 +67,24 @@ LANES = (
         "--no-render":
             "python -m rl_zoo3.enjoy --algo ppo --env QuarterCarBraking-v0 --gym-packages envs "
             "-f logs --no-render -n 300",
-        "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_residual.yml "
-        "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt magic_formula "
-        "--seed 0 --timesteps 1500000 --out runs/ppo_residual":
+        "python -m train train --algo ppo --config train/hyperparams/ppo.yml --seed 0 "
+        "--timesteps 1500000 --out runs/ppo_s0":
+            f"python -m train train --algo ppo --config {ROOT / 'train/hyperparams/ppo.yml'} "
+            "--models parameter_based --seed 0 --timesteps 2000 --out runs/ppo_yml_s0",
+        "python -m train train --algo ppo --config train/hyperparams/ppo_valve.yml --seed 0 "
+        "--timesteps 1500000 --out runs/ppo_valve_s0":
             "python -m train train --algo ppo --config "
-            f"{ROOT / 'train/hyperparams/experiments/ppo_residual.yml'} --models parameter_based "
-            "--seed 0 --timesteps 2000 --out runs/ppo_residual",
-        "python -m train train --algo ppo --config train/hyperparams/experiments/ppo_valve.yml "
-        "--models lugre_dynamic lugre_pseudo_static parameter_based burckhardt magic_formula "
-        "--seed 0 --timesteps 1500000 --out runs/ppo_valve":
+            f"{ROOT / 'train/hyperparams/ppo_valve.yml'} --models parameter_based --seed 0 "
+            "--timesteps 2000 --out runs/ppo_valve_s0",
+        "python -m train evaluate --policy runs/ppo_valve_s0/final_model.zip rule_based "
+        "slip_tracking peak_seeking --suite standard --action-mode valve --out runs/eval_valve":
+            "python -m train evaluate --policy runs/ppo_valve_s0/final_model.zip rule_based "
+            "--suite quick --action-mode valve --out runs/eval_valve --no-plots",
+        "python -m train train --algo ppo --config train/hyperparams/ppo_rate.yml --seed 0 "
+        "--timesteps 1500000 --out runs/ppo_rate_s0":
             "python -m train train --algo ppo --config "
-            f"{ROOT / 'train/hyperparams/experiments/ppo_valve.yml'} --models parameter_based "
-            "--seed 0 --timesteps 2000 --out runs/ppo_valve",
-        "python -m train evaluate --policy runs/ppo_valve/final_model.zip rule_based --suite "
-        "surfaces --action-mode valve --out runs/eval_valve":
-            "python -m train evaluate --policy runs/ppo_valve/final_model.zip rule_based --suite "
-            "quick --action-mode valve --out runs/eval_valve --no-plots",
-        "python -m train train --algo ppo --config train/hyperparams/experiments/"
-        "ppo_valve_residual.yml --seed 0 --timesteps 1500000 --out runs/ppo_valve_residual":
-            "python -m train train --algo ppo --config "
-            f"{ROOT / 'train/hyperparams/experiments/ppo_valve_residual.yml'} --models "
-            "parameter_based --seed 0 --timesteps 2000 --out runs/ppo_valve_residual",
-        "python -m train evaluate --policy pretrained:ppo_valve rule_based slip_tracking "
-        "peak_seeking --suite standard --action-mode valve --out runs/eval_ppo_valve":
-            "python -m train evaluate --policy pretrained:ppo_valve rule_based --suite quick "
-            "--action-mode valve --out runs/eval_ppo_valve --no-plots",
+            f"{ROOT / 'train/hyperparams/ppo_rate.yml'} --models parameter_based --seed 0 "
+            "--timesteps 2000 --out runs/ppo_rate_s0",
         "python -m train train --algo recurrent_ppo --seed 0 --timesteps 1500000 "
         "--out runs/recurrent_ppo":
             "python -m train train --algo recurrent_ppo --models parameter_based --seed 0 "
