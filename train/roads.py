@@ -18,14 +18,15 @@ from envs.friction import make_friction_model, surfaces
 THETA_RANGE = (1.0, 4.0)  # [-] theta drawn per episode: 1 dry to 4 icy
 DRY_TO_ICY = ((0.0, 1.0), (30.0, 4.0))  # ((distance_m, theta), ...): icy after 30 m
 ICY_TO_DRY = ((0.0, 4.0), (20.0, 1.0))  # dry after 20 m
-NOISE = 0.03  # wheel-speed noise std, a fraction of |omega|
+OMEGA_NOISE = 0.03  # wheel-speed noise std, a fraction of |omega|
 NOISE_OBSERVER = {"tau_mu": 0.05}  # [s] the paper's filtering of mu_hat under 3 % noise
 TRAINING_V0 = (20.0, 40.0)  # [m/s] initial speeds drawn in training
 THETA_ROADS = {
     "range": {"theta": THETA_RANGE},
     "dry_to_icy": {"theta": list(DRY_TO_ICY)},
     "icy_to_dry": {"theta": list(ICY_TO_DRY)},
-    "noise": {"theta": THETA_RANGE, "omega_noise": NOISE, "observer": dict(NOISE_OBSERVER)},
+    "noise": {"theta": THETA_RANGE, "omega_noise": OMEGA_NOISE,
+              "observer": dict(NOISE_OBSERVER)},
 }
 # Per surface model, the grippy and the slippery preset of its two changes.
 SURFACE_CHANGES = {"burckhardt": ("dry_asphalt", "snow"), "magic_formula": ("dry", "snow")}
@@ -57,7 +58,7 @@ def surface_roads(model: str, held_out=()) -> dict[str, dict]:
                              "surface": [(0.0, grip), (GRIP_TO_SLIPPERY_M, slippery)]},
         "slippery_to_grip": {"theta": 1.0,
                              "surface": [(0.0, slippery), (SLIPPERY_TO_GRIP_M, grip)]},
-        "noise": {"theta": 1.0, "surface": every, "omega_noise": NOISE,
+        "noise": {"theta": 1.0, "surface": every, "omega_noise": OMEGA_NOISE,
                   "observer": dict(NOISE_OBSERVER)},
     }
 

@@ -17,7 +17,7 @@ from envs.friction import SEED_MODELS, SURFACE_MODELS, make_friction_model, surf
 from envs.params import VehicleParams
 from envs.road import RoadProfile, SurfaceProfile
 
-from .roads import DRY_TO_ICY, ICY_TO_DRY, NOISE, NOISE_OBSERVER
+from .roads import DRY_TO_ICY, ICY_TO_DRY, NOISE_OBSERVER, OMEGA_NOISE
 
 SURFACES_MAX_TIME = 60.0  # [s] surfaces suite time limit (ideal stop on ice from 35 m/s: 32.4 s)
 
@@ -124,7 +124,7 @@ def standard_suite() -> list[Scenario]:
                 out.append(Scenario(f"{model}_theta{theta:g}_v{v0:g}", model, theta, v0))
         out.append(Scenario(f"{model}_dry_to_icy", model, DRY_TO_ICY, 40.0))
         out.append(Scenario(f"{model}_icy_to_dry", model, ICY_TO_DRY, 40.0))
-        out.append(Scenario(f"{model}_noise3", model, 1.0, 40.0, NOISE, NOISE_OBSERVER))
+        out.append(Scenario(f"{model}_noise3", model, 1.0, 40.0, OMEGA_NOISE, NOISE_OBSERVER))
     return out
 
 
@@ -134,7 +134,7 @@ def quick_suite() -> list[Scenario]:
         Scenario("parameter_based_theta1_v20", "parameter_based", 1.0, 20.0),
         Scenario("lugre_pseudo_static_dry_to_icy_v20", "lugre_pseudo_static",
                  ((0.0, 1.0), (10.0, 4.0)), 20.0),
-        Scenario("parameter_based_noise3_v15", "parameter_based", 2.5, 15.0, NOISE,
+        Scenario("parameter_based_noise3_v15", "parameter_based", 2.5, 15.0, OMEGA_NOISE,
                  NOISE_OBSERVER),
     ]
 
@@ -157,8 +157,8 @@ def surfaces_suite() -> list[Scenario]:
         out.append(Scenario(f"burckhardt_{first}_to_{second}", "burckhardt", 1.0, 30.0,
                             surface=((0.0, first), (change_m, second)), **limit))
     for preset in ("wet_asphalt", "snow"):
-        out.append(Scenario(f"burckhardt_{preset}_noise3", "burckhardt", 1.0, 35.0, NOISE,
-                            NOISE_OBSERVER, surface=preset, **limit))
+        out.append(Scenario(f"burckhardt_{preset}_noise3", "burckhardt", 1.0, 35.0,
+                            OMEGA_NOISE, NOISE_OBSERVER, surface=preset, **limit))
     for preset in ("dry_asphalt", "snow"):
         out.append(Scenario(f"burckhardt_{preset}_hydraulic", "burckhardt", 1.0, 35.0,
                             surface=preset, actuator="hydraulic", **limit))
