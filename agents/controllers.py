@@ -6,15 +6,18 @@ batch (shape (N, 5)); internal memory (integrators, phases) is per row and belon
 one stop: it is cleared where a row's stop begins, which the controller learns from the
 env it was made for or from ``episode_start`` (:mod:`agents.episodes`), and by
 :meth:`reset`. So one controller reused over stops in a plain Gymnasium loop acts on each
-as a fresh one. They are made by name with :func:`agents.make_controller`. A controller
-that needs the truth (the oracle) reads it from the environment it was made with, never
-from the observation.
+as a fresh one. They are made by name with :func:`agents.make_controller`, for an env or
+for its resolved config mapping (:func:`envs.config.resolve_config`: a controller inside
+an agent interface, :mod:`agents.adapters`, has no env). A controller that needs the truth
+(the oracles) reads it from the environment it was made with, never from the observation.
 
 Observation entries (``envs.readout.OBSERVATION_NAMES``): 0 wheel speed ``r*omega/v_scale``,
 1 ``mu_hat``, 2 ``v_hat/v_scale``, 3 ``slip_hat``, 4 applied pressure ``/p_max``.
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -26,8 +29,11 @@ from envs.readout import OBS_MU_HAT, OBS_PRESSURE, OBS_SLIP_HAT, OBS_WHEEL
 from .episodes import EpisodeStarts
 
 
-def _env_config(env) -> dict:
-    """The resolved config of a single env, a vector env or the SB3 adapter."""
+def _env_config(env) -> Mapping:
+    """The resolved config of a single env, a vector env or the SB3 adapter, or ``env``
+    itself when it is a config mapping."""
+    if isinstance(env, Mapping):
+        return env
     inner = getattr(env, "unwrapped", env)
     if hasattr(inner, "config"):
         return inner.config
@@ -44,9 +50,18 @@ class Controller:
     map of the env's action mode (:func:`envs.actions.action_for_pressure`)."""
 
     has_memory = True  # False: the action depends on the observation alone
+    reads_truth = False  # True: made for an env, whose true state it reads
 
     def __init__(self, env) -> None:
+        """``env``: a single env, a vector env, the SB3 adapter, or a resolved config
+        mapping (then no env tells it where stops begin: ``predict`` needs
+        ``episode_start``)."""
         config = _env_config(env)
+        if isinstance(env, Mapping):
+            if self.reads_truth:
+                raise ValueError(f"{type(self).__name__} reads the true state of the env it "
+                                 "is made for: give it the env, not a config mapping")
+            env = None
         self.env = env
         self.config = config
         self.p_max = config["p_max"]
@@ -73,7 +88,7 @@ class Controller:
         obs2 = obs.reshape(1, -1) if single else obs
         starts = self._episodes(obs2, episode_start) if self.has_memory else None
         if self.config["action_mode"] == "valve" and self.native_valves:
-            self._clear(starts)
+            self.clear(starts)
             actions = self.valves(obs2)
         else:
             pressure = self.pressures(obs2, starts)
@@ -89,8 +104,9 @@ class Controller:
         controller with a valve law of its own (``native_valves``)."""
         raise NotImplementedError
 
-    def _clear(self, episode_start) -> None:
-        """Clear the memory of the rows where ``episode_start`` is True."""
+    def clear(self, episode_start) -> None:
+        """Clear the memory of the rows where ``episode_start`` (bool (N,), or None: none)
+        is True."""
         if episode_start is not None:
             starts = np.asarray(episode_start, dtype=bool).reshape(-1)
             for arr in self._memory.values():
@@ -100,7 +116,7 @@ class Controller:
     def pressures(self, obs: np.ndarray, episode_start=None) -> np.ndarray:
         """The wanted pressures [psi] in ``[0, p_max]`` for a batch of observations (N, 5),
         the memory of the rows where ``episode_start`` is True cleared first."""
-        self._clear(episode_start)
+        self.clear(episode_start)
         return np.clip(self.pressure(obs), 0.0, self.p_max)
 
     def pressure(self, obs: np.ndarray) -> np.ndarray:
@@ -160,6 +176,8 @@ class SlipTrackingOracle(SlipTracking):
     """:class:`SlipTracking` on the true slip, read from the env it was made with (not
     from the observation): separates control quality from estimation quality."""
 
+    reads_truth = True
+
     def slip(self, obs):
         sim = _simulator(self.env)
         slip = sim.slip
@@ -184,6 +202,7 @@ class PeakTrackingOracle(SlipTracking):
     the episode's start (``START`` = 0.2, the slip-tracking baseline's target), so that
     the PI does not overshoot into lock-up on a jump of its target."""
 
+    reads_truth = True
     S_MIN = 0.02
     START = 0.2  # [-] the first target at most: the slip-tracking baseline's
     _SLIPS = 2001
@@ -344,8 +363,8 @@ class PeakSeeking(SlipTracking):
         of the rows where ``episode_start`` is True cleared first; returns the climb
         ``clip(b/(slope_scale + scatter*sigma_b), -1, 1)`` per row (0 in the warm-up)
         that :meth:`track` moves the target by. A residual agent
-        (:mod:`agents.residual`) sees it before it acts."""
-        self._clear(episode_start)
+        (:class:`agents.adapters.ResidualAdapter`) sees it before it acts."""
+        self.clear(episode_start)
         n = obs.shape[0]
         slip_hat, mu_hat = obs[:, OBS_SLIP_HAT].astype(np.float64), obs[:, OBS_MU_HAT]
         starts = {"target": self.start, "slip": slip_hat, "slip_mean": slip_hat,
@@ -503,7 +522,8 @@ CONTROLLERS = {
 def make_controller(name: str, env, **params) -> Controller:
     """A controller by name (``CONTROLLERS``: ``slip_tracking``, ``slip_tracking_oracle``,
     ``full_pressure``, ``rule_based``, ``peak_tracking_oracle``, ``peak_seeking``) for
-    ``env`` (single, vector or SB3 adapter), acting in the env's action mode."""
+    ``env`` (single, vector or SB3 adapter, or a resolved config mapping), acting in the
+    env's action mode."""
     try:
         cls = CONTROLLERS[name]
     except KeyError:

@@ -13,18 +13,20 @@ import re
 import zipfile
 from pathlib import Path
 
-from .interfaces import interface_from_dict
+from .interfaces import saved_interface
+from .policy import LearnedPolicy
 
 POLICIES_DIR = Path(__file__).parent / "policies"
 
 
 def as_env_policy(model, env=None):
-    """An SB3 model as a policy of ``QuarterCarBraking-v0``: through its saved
-    interface (``rate_interface`` attribute: :mod:`agents.interfaces`) when it was trained
-    on one, made for ``env`` (whose resets clear its memory: :mod:`agents.episodes`), else
-    the model itself."""
-    interface = getattr(model, "rate_interface", None)
-    return model if interface is None else interface_from_dict(interface).policy(model, env)
+    """An SB3 model as a policy of ``QuarterCarBraking-v0``: a
+    :class:`~agents.policy.LearnedPolicy` through its saved interface (the
+    ``agent_interface`` attribute, or ``rate_interface`` of older models:
+    :mod:`agents.interfaces`) when it was trained on one, made for ``env`` (whose resets
+    clear its memory: :mod:`agents.episodes`), else the model itself."""
+    interface = saved_interface(model)
+    return model if interface is None else LearnedPolicy(model, interface, env)
 
 
 SB3_ALGOS = ("PPO", "SAC", "TD3", "RecurrentPPO")

@@ -5,8 +5,9 @@
 
 Copies the model to ``agents/policies/<name>.zip`` and writes ``<name>.json``: the
 algorithm, the command that reproduces it, its training steps and wall-clock time (from
-the run folder's ``run.json`` and ``timing.json`` when present), the env's action mode
-its actions are for, and its standard-suite figures measured here (in that mode): per
+the run folder's ``run.json`` and ``timing.json`` when present), its agent interface
+(``agent_interface``: :mod:`agents.interfaces`), the env's action mode its actions are
+for, and its standard-suite figures measured here (in that mode): per
 friction model mean and worst distance ratio and locked fraction, and the stopping
 distance of every scenario (tests recompute one of them). A shipped policy of that name
 is replaced only with ``--overwrite``.
@@ -51,6 +52,7 @@ def ship(model: Path, name: str, command: str, overwrite: bool = False) -> dict:
     if not model.is_file():
         raise ValueError(f"model {str(model)!r} does not exist")
     policy = load_policy(str(model), None)
+    interface = getattr(policy, "interface", None)  # agents.policy.LearnedPolicy's
     algo = type(getattr(policy, "model", policy)).__name__.lower()
     with tempfile.TemporaryDirectory() as tmp:
         rows = evaluate([str(model)], "standard", Path(tmp), plots=False)
@@ -62,7 +64,7 @@ def ship(model: Path, name: str, command: str, overwrite: bool = False) -> dict:
     card = {
         "name": name, "algo": algo, "command": command, "source": model.name,
         "timesteps": run.get("timesteps"), "hyperparams": run.get("hyperparams"),
-        "rate_interface": run.get("rate_interface"),
+        "agent_interface": None if interface is None else interface.to_dict(),
         "action_mode": getattr(policy, "action_mode", None) or "pressure",
         "standard_suite": summary,
         "scenario_distance_m": {r["scenario"]: r["stopping_distance_m"] for r in rows},

@@ -5,7 +5,9 @@
         [--hold-out-surfaces preset ...]
 
 Hyperparameters come from ``train/hyperparams/<algo>.yml`` (or ``--config``), keyed by
-env id with a ``default`` entry (rl-baselines3-zoo style). Training is randomised over
+env id with a ``default`` entry (rl-baselines3-zoo style), every key checked before
+anything runs (:func:`train.spec.load_spec`); their ``interface`` mapping is the agent
+interface (:func:`agent_interface`), saved with the model. Training is randomised over
 groups of cars: every friction model in ``--models`` (default: the five built-ins) x
 {a road sampled in theta (1, 4), dry-to-icy after 30 m, icy-to-dry after 20 m, theta
 (1, 4) with 3 % wheel-speed noise}
@@ -36,30 +38,25 @@ stamp (:mod:`train.progress`).
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from agents.adapters import ADAPTERS, adapter_class
 from agents.controllers import make_controller
-from agents.interfaces import interface_from_dict
+from agents.inputs import Inputs, ObservationScale
+from agents.interface_vec_env import InterfaceVecEnv
+from agents.interfaces import AgentInterface, saved_interface
 from agents.mixed_vec_env import MixedBrakingVecEnv
-from agents.pressure_rate import ObservationScale, RateInterface
 from agents.pretrained import sb3_algorithm, sb3_class
-from agents.residual import PRIVILEGED_INPUTS, ResidualInterface
 from agents.sb3_vec_env import BrakingVecEnv
-from agents.slip_target import SlipTargetInterface
-from agents.valve import ValveInterface
-from envs import ENV_ID
-from envs.actions import valve_steps
 from envs.batch import CAR_KEYS
 from envs.config import resolve_config
 from envs.friction import FRICTION_MODELS, SEED_MODELS, SURFACE_MODELS
@@ -74,63 +71,12 @@ from .checkpoints import (
 )
 from .cli import prepare_out
 from .roads import THETA_ROADS, training_groups
+from .spec import load_spec
 from .warm_start import warm_start
 
 ALGOS = tuple(ALGO_CLASSES)
 OFF_POLICY = ("sac", "td3")  # their checkpoints keep the replay buffer
-HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 TRAINING_MODELS = (*SEED_MODELS, *SURFACE_MODELS)  # trained on by default: every built-in
-
-
-def hyperparams_path(algo: str, config: Path | None = None) -> str:
-    """The hyperparameter file's name in messages: ``config`` as given, else the shipped
-    ``train/hyperparams/<algo>.yml``."""
-    return str(config) if config is not None else f"train/hyperparams/{algo}.yml"
-
-
-def load_hyperparams(algo: str, config: Path | None = None) -> dict:
-    """The entry for the env id (or ``default``) of the algorithm's YAML file."""
-    path = config if config is not None else HYPERPARAMS_DIR / f"{algo}.yml"
-    if not Path(path).is_file():
-        raise ValueError(f"hyperparameter file {str(path)!r} does not exist")
-    table = yaml.safe_load(Path(path).read_text()) or {}
-    params = dict(table.get(ENV_ID, table.get("default", {})))
-    if not params:
-        raise ValueError(f"{path}: no entry for {ENV_ID!r} nor 'default'")
-    return params
-
-
-SCHEDULED = ("learning_rate", "clip_range")  # hyperparameters that may decay over the run
-
-
-@dataclass(frozen=True)
-class LinearSchedule:
-    """``start`` decaying linearly to 0 over the run: SB3's schedule, a function of the
-    progress remaining (1 at the start, 0 at the end)."""
-
-    start: float
-
-    def __call__(self, progress_remaining: float) -> float:
-        return self.start * progress_remaining
-
-
-def schedules(params: dict) -> dict:
-    """``params`` with ``"lin_X"`` (rl-baselines3-zoo's notation) in ``SCHEDULED`` keys as
-    :class:`LinearSchedule` ``X``; a ``ValueError`` names a malformed one."""
-    out = dict(params)
-    for key in SCHEDULED:
-        value = out.get(key)
-        if not isinstance(value, str):
-            continue
-        try:
-            start = float(value.removeprefix("lin_")) if value.startswith("lin_") else None
-        except ValueError:
-            start = None
-        if start is None or not math.isfinite(start) or start <= 0:
-            raise ValueError(f"{key} must be a number or 'lin_X' (X > 0 decaying linearly to "
-                             f"0), got {value!r}")
-        out[key] = LinearSchedule(start)
-    return out
 
 
 def parse_env_kwargs(pairs: list[str]) -> dict:
@@ -146,9 +92,10 @@ def parse_env_kwargs(pairs: list[str]) -> dict:
 
 
 def make_env(groups: list[dict], n_envs: int, seed: int,
-             interface: RateInterface | None = None):
-    """One VecEnv of ``n_envs`` cars split over ``groups`` (at least one car each), taking
-    rate actions through ``interface`` (:mod:`agents.pressure_rate`) when one is given.
+             interface: AgentInterface | None = None):
+    """One VecEnv of ``n_envs`` cars split over ``groups`` (at least one car each), seen
+    and driven through ``interface`` (:class:`agents.interface_vec_env.InterfaceVecEnv`)
+    when one is given.
     The groups that differ only in the per-car keys (``envs.batch.CAR_KEYS``: roads,
     surfaces, speeds, noise) share one batch, a compiled call per period for all of them
     (:func:`merge_groups`); car ``i`` is seeded ``seed + i``."""
@@ -158,7 +105,7 @@ def make_env(groups: list[dict], n_envs: int, seed: int,
         for shared, cars in merge_groups(groups, per)
     ])
     env.seed(seed)
-    return env if interface is None else interface.wrap(env)
+    return env if interface is None else InterfaceVecEnv(env, interface)
 
 
 def merge_groups(groups: list[dict], per: int) -> list[tuple[dict, list[dict]]]:
@@ -178,7 +125,8 @@ def merge_groups(groups: list[dict], per: int) -> list[tuple[dict, list[dict]]]:
 def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
                       steps: int = 1000) -> ObservationScale:
     """Observation mean and spread over ``steps`` periods of every group braked by the
-    slip-tracking baseline: the fixed input scaling of a rate policy."""
+    slip-tracking baseline: the fixed input scaling of an agent interface
+    (``scale_observations``)."""
     env = make_env(groups, n_envs, seed)
     controller = make_controller("slip_tracking", env.groups[0])
     obs = env.reset()
@@ -195,79 +143,30 @@ def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
     return ObservationScale.measure(np.stack(seen))
 
 
-INTERFACE_KEYS = ("max_pressure_step", "slip_target", "residual_rate", "residual_gain")
-RESIDUAL_KEYS = ("residual_rate", "residual_gain")  # either or both: residual actions
-
-
-def rate_interface(params: dict, groups: list[dict], n_envs: int, seed: int,
-                   saved=None):
-    """Pop the agent-interface entries of the hyperparameters (one of ``INTERFACE_KEYS``:
-    ``max_pressure_step`` for rate actions, ``slip_target: [low, high]`` for slip-target
-    actions, :mod:`agents.slip_target`, ``residual_rate`` and/or ``residual_gain`` for
-    residual actions on ``peak_seeking``, :mod:`agents.residual`, with their
-    ``residual_offset``, ``residual_penalty`` and ``privileged_critic``; and
-    ``scale_observations``, ``obs_history``; None is absent) and build the interface. In
-    the env's ``action_mode="valve"`` the valves pass through, seen through the scaling
-    and history (:class:`agents.valve.ValveInterface`), or residual actions are discrete
-    and reach the valves through the env's valve map. A resumed model keeps the
-    interface it was trained with (``saved``), its scaling included."""
-    given = {k: v for k in INTERFACE_KEYS if (v := params.pop(k, None)) is not None}
-    residual = any(k in given for k in RESIDUAL_KEYS)
-    offset = params.pop("residual_offset", None) or 0.0
-    penalty = params.pop("residual_penalty", None) or 0.0
-    privileged = params.pop("privileged_critic", None) or False
-    for key, value in (("residual_offset", offset), ("residual_penalty", penalty),
-                       ("privileged_critic", privileged)):
-        if value and not residual:
-            raise ValueError(f"{key} needs residual_rate or residual_gain (residual actions)")
-    kinds = {"residual" if k in RESIDUAL_KEYS else k for k in given}
-    scale_obs = bool(params.pop("scale_observations", False))
-    history = params.pop("obs_history", 1)
-    config = resolve_config(groups[0])
-    valve = config["action_mode"] == "valve"
-    if len(kinds) > 1 or (valve and given and not residual):
-        keys = [*given, "action_mode=valve"] if valve else list(given)
-        raise ValueError(f"{' and '.join(keys)} exclude each other: the agent's action is "
-                         "one of a pressure rate, a slip target, a residual or a valve "
-                         "(residuals also on the valves)")
-    if not given and not (valve and (scale_obs or history != 1)):
-        if scale_obs or history != 1:
-            raise ValueError("scale_observations and obs_history need one of "
-                             f"{', '.join(INTERFACE_KEYS)} or action_mode=valve")
+def agent_interface(keys: dict | None, groups: list[dict], n_envs: int, seed: int,
+                    saved=None) -> AgentInterface | None:
+    """The agent interface of the hyperparameter file's ``interface`` mapping (None: the
+    SB3 model acts on the env directly): the adapter its ``kind`` names
+    (:data:`agents.adapters.ADAPTERS`), built from the kind's keys for the training
+    groups' env config, and the inputs: ``history``, and with ``scale_observations`` the
+    scaling :func:`measure_obs_scale` measures. A resumed model keeps the interface it was
+    trained with (``saved``), its scaling included."""
+    if keys is None:
         return None
-    stored = getattr(saved, "rate_interface", None)
+    keys = dict(keys)
+    kind = keys.pop("kind", None)
+    scale_obs = keys.pop("scale_observations", False)
+    history = keys.pop("history", 1)
+    if not isinstance(scale_obs, bool):
+        raise ValueError(f"interface scale_observations must be true or false, got "
+                         f"{scale_obs!r}")
+    adapter = adapter_class(kind).from_config(keys, resolve_config(groups[0]))
+    Inputs(None, history)  # validates the history before the scale is measured
+    stored = saved_interface(saved)
     if stored is not None:
-        return interface_from_dict(stored)
+        return stored
     scale = measure_obs_scale(groups, n_envs, seed) if scale_obs else None
-    if valve and not given:
-        return ValveInterface(scale, history)
-    if "slip_target" in given:
-        slip_target = given["slip_target"]
-        if not isinstance(slip_target, (list, tuple)) or len(slip_target) != 2:
-            raise ValueError(f"slip_target must be [low, high], got {slip_target!r}")
-        return SlipTargetInterface(*slip_target, config["p_max"], config["control_dt"],
-                                   scale, history)
-    if residual:
-        return ResidualInterface(given.get("residual_rate", 0.0), config["p_max"],
-                                 config["control_dt"], config["lock_slip"], scale, history,
-                                 offset, valve_steps(config) if valve else None, penalty,
-                                 given.get("residual_gain", 1.0), privileged)
-    return RateInterface(given["max_pressure_step"], scale, history)
-
-
-def policy_of(params: dict, interface):
-    """Pop the hyperparameters' ``policy`` (SB3's name, ``MlpPolicy`` by default) and
-    return what SB3 is given: for an interface with a privileged critic, the asymmetric
-    actor-critic (:mod:`agents.asymmetric`), with the count of the inputs its actor masks
-    put in ``params["policy_kwargs"]``."""
-    policy = params.pop("policy", "MlpPolicy")
-    if not getattr(interface, "privileged", False):
-        return policy
-    from agents.asymmetric import AsymmetricActorCriticPolicy
-
-    params["policy_kwargs"] = {**params.get("policy_kwargs", {}),
-                               "privileged": len(PRIVILEGED_INPUTS)}
-    return AsymmetricActorCriticPolicy
+    return AgentInterface(Inputs(scale, history), adapter)
 
 
 def steps_to_run(model, steps: int) -> tuple[int | None, int]:
@@ -420,13 +319,10 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
     torch.set_num_threads(check_torch_threads(torch_threads))
-    source = hyperparams_path(algo, config)
-    params = load_hyperparams(algo, config)
-    schedules(params)  # a malformed schedule fails before anything is written
-    env_kwargs = {**params.pop("env_kwargs", {}), **(env_kwargs or {})}
-    resolve_config(env_kwargs)  # the YAML's entries are checked like --env-kwargs
-    groups = training_groups(models, env_kwargs, held_out)
-    n_envs = check_n_envs(params.pop("n_envs", len(groups)), len(groups), source)
+    spec = load_spec(algo, config)  # every key checked before anything is written
+    groups = training_groups(models, {**spec.env_kwargs, **(env_kwargs or {})}, held_out)
+    n_envs = check_n_envs(len(groups) if spec.n_envs is None else spec.n_envs, len(groups),
+                          spec.source)
     resume = resolve_resume(resume, algo)
     name = ALGO_CLASSES[algo]
     cls = sb3_class(name)
@@ -438,23 +334,21 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
         progress.say(f"setting up {name} in {out}: {n_envs} cars over {len(groups)} "
                      f"groups ({len(models)} friction models x {len(THETA_ROADS)} roads)")
         progress.compile_models(models)
-        interface = rate_interface(params, groups, n_envs, seed, model)
-        warm = params.pop("warm_start", None)
-        if warm is not None and (not isinstance(interface, RateInterface | ResidualInterface)
-                                 or algo != "ppo"):
-            raise ValueError("warm_start needs PPO with rate actions (max_pressure_step) or "
-                             "residual actions (residual_rate, residual_gain)")
-        privileged = getattr(interface, "privileged", False)
-        if privileged and (algo != "ppo" or params.get("policy", "MlpPolicy") != "MlpPolicy"):
-            raise ValueError(f"privileged_critic needs --algo ppo with policy MlpPolicy (it "
-                             f"becomes an asymmetric actor-critic), got --algo {algo} with "
-                             f"policy {params.get('policy', 'MlpPolicy')}")
+        interface = agent_interface(spec.interface, groups, n_envs, seed, model)
+        warm = spec.warm_start
+        if warm is not None:
+            if interface is None or algo != "ppo":
+                experts = [kind for kind, cls in ADAPTERS.items() if cls.experts]
+                raise ValueError(f"warm_start needs --algo ppo and an interface of a kind "
+                                 f"with an expert ({', '.join(experts)})")
+            interface.adapter.check_expert(warm["controller"])
+        hyperparams = {k: v for k, v in spec.raw.items() if k in spec.sb3 or k == "policy"}
         out.mkdir(parents=True, exist_ok=True)
         (out / "run.json").write_text(json.dumps({
-            "algo": algo, "seed": seed, "timesteps": timesteps, "hyperparams": params,
+            "algo": algo, "seed": seed, "timesteps": timesteps, "hyperparams": hyperparams,
             "n_envs": n_envs, "groups": groups, "models": list(models),
             "held_out_surfaces": list(held_out),
-            "rate_interface": None if interface is None else interface.to_dict(),
+            "agent_interface": None if interface is None else interface.to_dict(),
             "argv": sys.argv, "resume": str(resume) if resume else None,
             "version": version("abs-smo-gym"),
         }, indent=2, default=str))
@@ -471,15 +365,14 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
                          + (", no replay buffer beside it: the buffer starts empty"
                             if off_policy and not kept else ""))
         else:
-            policy = policy_of(params, interface)
-            model = cls(policy, env, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
-                        verbose=0, **schedules(params))
+            model = cls(spec.policy, env, seed=seed, device="cpu",
+                        tensorboard_log=str(out / "tb"), verbose=0, **spec.sb3)
             if warm is not None:
                 fit = warm_start(model, make_env(groups, n_envs, seed + 20_000), interface,
                                  seed=seed, **warm)
                 (out / "warm_start.json").write_text(json.dumps({**warm, **fit}, indent=2))
         # saved with every checkpoint; agents.pretrained.as_env_policy reads it back
-        model.rate_interface = None if interface is None else interface.to_dict()
+        model.agent_interface = None if interface is None else interface.to_dict()
         callbacks = [
             CheckpointCallback(max(checkpoint_freq // env.num_envs, 1), str(out / FOLDER),
                                name_prefix=PREFIX, save_replay_buffer=off_policy),

@@ -1,11 +1,15 @@
 """Warm start: fit a fresh PPO policy to a classical controller before reinforcement.
 
 The controller (by default the slip-tracking baseline) brakes the training groups through
-the same rate interface as the agent, so that the states it visits are the agent's::
+the same agent interface as the agent, so that the states it visits are the agent's; its
+action in the network's action space is the adapter's
+(:meth:`agents.adapters.Adapter.expert`): for rate actions the controller's pressure as a
+rate,
 
-    u_expert = clip((P_controller - P_applied) / (max_step * p_max), -1, 1)
+    u_expert = clip((P_controller - P_applied) / (max_step * p_max), -1, 1),
 
-Then, by plain regression on what was recorded,
+for residual actions the nudge towards ``peak_tracking_oracle``'s true best slip (or 0:
+``peak_seeking``). Then, by plain regression on what was recorded,
 
 * the actor's mean action is fitted to ``u_expert`` (mean squared error), and
 * the critic to the discounted return of the recorded rewards (episodes cut by the end of
@@ -13,9 +17,7 @@ Then, by plain regression on what was recorded,
   would bias the return by more than ``gamma**horizon``).
 
 PPO then starts from the baseline's behaviour and a value function that knows it,
-instead of from a random policy whose first stops lock the wheel or barely brake.
-Residual actions (:mod:`agents.residual`) take the nudge towards
-``peak_tracking_oracle``'s true best slip as the expert's action (:func:`_expert`). On the
+instead of from a random policy whose first stops lock the wheel or barely brake. On the
 valves the residual is discrete: the expert's class is ``rint(u) + 1`` and the actor's
 logits are fitted by cross-entropy against it, smoothed (``smoothing``: the share spread
 evenly over the three classes), so that PPO still explores from the expert.
@@ -25,20 +27,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.controllers import PeakTrackingOracle, make_controller
-from agents.pressure_rate import RateInterface, check_number
-from agents.residual import ResidualInterface
-from envs.actions import VALVE_HOLD, rate_action
-from envs.readout import OBS_PRESSURE
+from agents.adapters import check_number
+from agents.interface_vec_env import InterfaceVecEnv
 
 from . import progress
 
 
 def record_expert(groups_env, interface, controller: str, steps: int):
-    """Run ``controller`` on the raw VecEnv ``groups_env`` through ``interface``; returns
-    the agent's observations, the expert's actions, rewards and dones, each (T, N)."""
-    env = interface.wrap(groups_env)
-    expert = _expert(controller, groups_env, env, interface)
+    """Run ``controller`` on the raw VecEnv ``groups_env`` through ``interface`` (an
+    :class:`agents.interfaces.AgentInterface`); returns the agent's observations, the
+    expert's actions, rewards and dones, each (T, N)."""
+    env = InterfaceVecEnv(groups_env, interface)
+    expert = env.adapter.expert(controller, groups_env)
     seen = env.reset()
     obs_log, act_log, rew_log, done_log = [], [], [], []
     dones = np.ones(env.num_envs, dtype=bool)
@@ -54,50 +54,6 @@ def record_expert(groups_env, interface, controller: str, steps: int):
             done_log.append(dones)
             bar.update()
     return np.stack(obs_log), np.stack(act_log), np.stack(rew_log), np.stack(done_log)
-
-
-def _expert(controller: str, groups_env, env, interface):
-    """The expert's action ``(raw observation, episode starts) -> (N, 1)`` in the agent's
-    action space: a controller's pressure as a rate action (rate interface), or, for the
-    residual interface, the nudge that moves the seeker's target to the truth of
-    :class:`~agents.controllers.PeakTrackingOracle`::
-
-        u = clip((s_best - target - gain*dt*climb) / (rate*dt), -1, 1)
-
-    (``controller="peak_tracking_oracle"``; with a ``residual_offset`` the same ``u``
-    offsets the tracked target too); ``"peak_seeking"`` is ``u = 0``."""
-    if isinstance(interface, RateInterface):
-        pi = make_controller(controller, groups_env.groups[0])  # p_max, control_dt: shared
-
-        def rate(raw, dones):
-            level = pi.pressures(raw, episode_start=dones) / pi.p_max
-            return rate_action(level, raw[:, OBS_PRESSURE], 1.0, interface.max_step)
-
-        return rate
-    if not isinstance(interface, ResidualInterface) or controller not in RESIDUAL_EXPERTS:
-        raise ValueError(f"warm_start: the expert of residual actions is one of "
-                         f"{list(RESIDUAL_EXPERTS)}, got {controller!r}")
-    if controller == "peak_tracking_oracle" and interface.rate == 0:
-        raise ValueError("warm_start on peak_tracking_oracle needs residual_rate > 0: the "
-                         "oracle's target is reached by the nudge rate*dt*u")
-    seeker = env.residual.seeker
-    step = interface.rate * interface.control_dt
-    oracles = [PeakTrackingOracle(g) for g in groups_env.groups]
-
-    def nudge(raw, dones):
-        if controller == "peak_seeking":
-            return np.zeros((raw.shape[0], 1))
-        best = np.concatenate([oracle.cars_best_slip() for oracle in oracles])
-        best = np.minimum(best, seeker.s_max)
-        own = seeker.gain * seeker.dt * seeker.climb
-        return np.clip((best - seeker.target - own) / step, -1.0, 1.0)[:, None]
-
-    if interface.valve_steps is None:
-        return nudge
-    return lambda raw, dones: (np.rint(nudge(raw, dones)) + VALVE_HOLD).astype(np.int64)
-
-
-RESIDUAL_EXPERTS = ("peak_tracking_oracle", "peak_seeking")
 
 
 def discounted_returns(rewards: np.ndarray, dones: np.ndarray, gamma: float,

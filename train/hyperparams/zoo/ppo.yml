@@ -1,13 +1,12 @@
-# PPO hyperparameters of the rate-action setup ../experiments/ppo_rate.yml for
-# rl-baselines3-zoo (the default setup of ../ppo.yml, residual actions on peak_seeking,
-# has no zoo wrapper):
+# PPO hyperparameters of the rate-action setup ../ppo_rate.yml for rl-baselines3-zoo
+# (the default setup of ../ppo.yml, residual actions on peak_seeking, has no zoo wrapper):
 #   python -m rl_zoo3.train --algo ppo --env QuarterCarBraking-v0 --gym-packages envs \
 #       -conf train/hyperparams/zoo/ppo.yml -f logs
-# The SB3 arguments, n_envs and env_kwargs are those of ../experiments/ppo_rate.yml
+# The SB3 arguments, n_envs and env_kwargs are those of ../ppo_rate.yml
 # (tests/test_rl_zoo.py checks that they agree). Zoo-only keys: n_timesteps (-n
-# overrides it), and the rate actions with their history (max_pressure_step,
-# obs_history) as zoo's vec_env_wrapper, which agents.zoo.SaveRateInterface stores on
-# the model, so that
+# overrides it), and the rate actions with their history (interface: max_step, history)
+# as zoo's vec_env_wrapper, agents.zoo.rate_vec_env, whose interface
+# agents.zoo.SaveAgentInterface stores on the model, so that
 # `python -m train evaluate --policy <run>/QuarterCarBraking-v0.zip` reads the model as a
 # policy of the plain env. Left out, as zoo has no place for them:
 #   - the training groups: zoo makes every car with gym.make(env id, **env_kwargs), so all
@@ -22,8 +21,8 @@ QuarterCarBraking-v0:
   policy: MlpPolicy
   env_kwargs: {reward_energy_weight: 1.0}
   vec_env_wrapper:
-    - agents.pressure_rate.PressureRateVecEnv: {max_step: 0.05, history: 3}
-  callback: agents.zoo.SaveRateInterface
+    - agents.zoo.rate_vec_env: {max_step: 0.05, history: 3}
+  callback: agents.zoo.SaveAgentInterface
   n_steps: 128
   batch_size: 1280
   n_epochs: 10

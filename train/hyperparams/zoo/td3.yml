@@ -13,8 +13,8 @@ QuarterCarBraking-v0:
   policy: MlpPolicy
   env_kwargs: {reward_energy_weight: 1.0}
   vec_env_wrapper:
-    - agents.pressure_rate.PressureRateVecEnv: {max_step: 0.05, history: 3}
-  callback: agents.zoo.SaveRateInterface
+    - agents.zoo.rate_vec_env: {max_step: 0.05, history: 3}
+  callback: agents.zoo.SaveAgentInterface
   learning_rate: 1.0e-3
   buffer_size: 300000
   batch_size: 256
