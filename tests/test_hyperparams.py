@@ -1,6 +1,7 @@
-"""The shipped hyperparameter files: the default PPO setup is the shipped policy's, every
+"""The shipped hyperparameter files: the PPO setups are the shipped policies', every
 file's cars split evenly over the training groups with whole minibatches, and an
-``n_envs`` that does not split is refused in one line before anything runs."""
+``n_envs`` that does not split is refused in one line before anything runs. Every key's
+checks: tests/test_spec.py."""
 
 from __future__ import annotations
 
@@ -13,20 +14,13 @@ import yaml
 from agents.pretrained import POLICIES_DIR
 from envs import ENV_ID
 from train.__main__ import main
+from train.roads import training_groups
+from train.spec import HYPERPARAMS_DIR, load_spec
 from train.sweep_config import parse_sweep
-from train.train import (
-    HYPERPARAMS_DIR,
-    INTERFACE_KEYS,
-    TRAINING_MODELS,
-    check_n_envs,
-    training_groups,
-)
+from train.train import TRAINING_MODELS, check_n_envs
 
 SHIPPED = sorted(HYPERPARAMS_DIR.rglob("*.yml"))
 GROUPS = len(training_groups(TRAINING_MODELS, {}))  # the default: five models x four roads
-# the keys of a file that say how the agent acts and sees (train.train.rate_interface)
-AGENT_KEYS = (*INTERFACE_KEYS, "residual_offset", "residual_penalty", "privileged_critic",
-              "scale_observations", "obs_history", "warm_start")
 
 
 def _entry(path: Path) -> dict:
@@ -48,27 +42,31 @@ def test_every_shipped_file_splits_its_cars_evenly_into_whole_minibatches(path):
     assert "12 groups" not in text and "12 training groups" not in text, path
 
 
-def test_the_default_ppo_setup_is_the_shipped_policy_s():
-    """``ppo.yml`` trains what ``agents/policies/ppo.zip`` is: residual actions on
-    peak_seeking with the card's interface and hyperparameters, but for the minibatch: the
-    card's run split its 128 x 40 steps into three minibatches of 1536 and one of 512,
-    the file into four of 1280."""
-    ours = _entry(HYPERPARAMS_DIR / "ppo.yml")
-    assert ours == _entry(HYPERPARAMS_DIR / "experiments" / "ppo_residual.yml")
-    card = json.loads((POLICIES_DIR / "ppo.json").read_text())
+@pytest.mark.parametrize("name, setup", [("ppo", "ppo.yml"), ("ppo_valve", "ppo_valve.yml")])
+def test_the_ppo_setups_are_the_shipped_policies(name, setup):
+    """``ppo.yml`` trains what ``agents/policies/ppo.zip`` is, ``ppo_valve.yml`` what
+    ``ppo_valve.zip`` is: residual actions on peak_seeking (on the valves) with the card's
+    interface and hyperparameters, but for the minibatch: the cards' runs split their
+    128 x 40 steps into three minibatches of 1536 and one of 512, the files into four of
+    1280."""
+    spec = load_spec("ppo", HYPERPARAMS_DIR / setup)
+    card = json.loads((POLICIES_DIR / f"{name}.json").read_text())
     interface = card["rate_interface"]
-    assert (ours["residual_rate"], ours["residual_offset"], ours["obs_history"]) == (
-        interface["residual_rate"], interface["residual_offset"], interface["history"])
-    assert ours["scale_observations"] == (interface["obs_scale"] is not None)
-    sb3 = {k: v for k, v in ours.items() if k not in (*AGENT_KEYS, "n_envs", "env_kwargs")}
-    assert {**card["hyperparams"], "batch_size": 1280} == sb3
-    assert ours["n_envs"] * ours["n_steps"] == 4 * 1280
+    assert spec.interface == {"kind": "residual", "rate": interface["residual_rate"],
+                              "offset": interface["residual_offset"],
+                              "scale_observations": interface["obs_scale"] is not None,
+                              "history": interface["history"]}
+    assert spec.env_kwargs.get("action_mode", "pressure") == card["action_mode"]
+    assert {**card["hyperparams"], "batch_size": 1280} == {"policy": spec.policy, **spec.sb3}
+    assert spec.n_envs * spec.sb3["n_steps"] == 4 * 1280
+    assert card["command"].startswith(f"python -m train train --algo ppo --config "
+                                      f"train/hyperparams/{setup} ")
 
 
-def test_the_rate_action_setup_stays_an_experiment():
-    entry = _entry(HYPERPARAMS_DIR / "experiments" / "ppo_rate.yml")
-    assert entry["max_pressure_step"] == 0.05 and "residual_rate" not in entry
-    assert entry["warm_start"]["controller"] == "slip_tracking"
+def test_the_rate_action_setup_warm_starts_on_slip_tracking():
+    spec = load_spec("ppo", HYPERPARAMS_DIR / "ppo_rate.yml")
+    assert spec.interface["kind"] == "rate" and spec.interface["max_step"] == 0.05
+    assert spec.warm_start["controller"] == "slip_tracking"
 
 
 def test_check_n_envs_names_the_file_the_count_and_the_nearest_valid_values():

@@ -23,7 +23,7 @@ import yaml
 
 from train.__main__ import main
 from train.sweep import latest_checkpoint
-from train.sweep_config import INTERFACE_KEYS, grid_trials, load_sweep, parse_sweep
+from train.sweep_config import grid_trials, load_sweep, parse_sweep, trial_hyperparams
 from train.sweep_report import sweep_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,14 +71,32 @@ def test_grid_expands_configs_times_seeds_with_names_and_settings():
     ({"grid": {"seed": [0], "hyperparams": {"learning_rate": []}}},
      "grid.hyperparams.learning_rate: empty list"),
     ({"grid": {"seed": [0], "hyperparams": {"learning_rat": [1.0e-4]}}},
-     "grid.hyperparams.learning_rat: unknown hyperparameter of PPO"),
+     "tiny.yml: grid.hyperparams.learning_rat: unknown key of a PPO entry; valid: ["),
+    ({"grid": {"seed": [0], "hyperparams": {"interface": [None, {"kind": "rate"}]}}},
+     "tiny.yml: grid.hyperparams.interface.max_step: missing with kind rate"),
+    ({"hyperparams": {**TINY["hyperparams"], "interface": {"kind": "residual", "rate": 0.1}},
+      "grid": {"seed": [0], "hyperparams": {"interface.rate": [0.1, -1.0]}}},
+     "tiny.yml: grid.hyperparams.interface.rate: must be > 0, got -1.0"),
+    ({"grid": {"seed": [0], "hyperparams": {"interface.rate": [0.1]}}},
+     "tiny.yml: grid.hyperparams.interface.kind: missing; give one of ['direct'"),
+    ({"hyperparams": {"residual_rate": 0.1}}, "tiny.yml: hyperparams.residual_rate: unknown "
+     "key; residual actions are interface: {kind: residual, rate: ...}"),
+    ({"grid": {"seed": [0], "hyperparams": {"warm_start": [{}]}}},
+     "tiny.yml: c0: warm_start: needs an interface: the expert acts through it"),
     ({"grid": {"seed": [0], "env_kwargs": {"thetta": [1.0]}}},
      "grid.env_kwargs: unknown config key(s) ['thetta']"),
-    ({"hyperparams": {"learning_rate": "1e-4"}}, "hyperparams.learning_rate: '1e-4' is text"),
+    ({"hyperparams": {"learning_rate": "1e-4"}}, "tiny.yml: hyperparams.learning_rate: must "
+     "be float | lin_X, got '1e-4' (YAML reads 1e-4 as text; write 1.0e-4)"),
     ({"suite": "tiny"}, "tiny.yml: suite: unknown suite 'tiny'"),
     ({"search": "optuna", "num_samples": 2, "space": {"hyperparams": {
         "gamma": {"lognormal": [0.9, 0.99]}}}},
      "space.hyperparams.gamma: unknown distribution 'lognormal'"),
+    ({"search": "optuna", "num_samples": 2, "space": {"hyperparams": {
+        "n_epochs": {"uniform": [5, 20]}}}},
+     "tiny.yml: space.hyperparams.n_epochs: must be int, got 5.0"),
+    ({"search": "optuna", "num_samples": 2, "space": {"hyperparams": {
+        "interface.history": {"choice": [1, 0]}}}},
+     "tiny.yml: space.hyperparams.interface.kind: missing"),
 ])
 def test_bad_sweep_file_is_one_line_naming_the_key_before_anything_starts(
         tmp_path, capsys, change, match):
@@ -90,12 +108,24 @@ def test_bad_sweep_file_is_one_line_naming_the_key_before_anything_starts(
     assert not out.exists()
 
 
-def test_interface_keys_are_the_ones_train_reads():
-    from train.train import INTERFACE_KEYS as ACTION_KEYS  # popped together by train
-
-    source = (ROOT / "train" / "train.py").read_text()
-    for key in INTERFACE_KEYS:
-        assert f'params.pop("{key}"' in source or key in ACTION_KEYS, key
+def test_grid_interfaces_whole_or_by_sub_key_reach_the_trial_s_entry():
+    rate = {"kind": "rate", "max_step": 0.05}
+    sweep = {"algo": "ppo", "timesteps": 10, "hyperparams": {"interface": None}, "grid": {
+        "seed": [0], "hyperparams": {"interface": [rate], "warm_start": [{"steps": 10}]}}}
+    # the warm start needs the interface that another grid key gives
+    entry = trial_hyperparams(grid_trials(parse_sweep(sweep))[0])
+    assert (entry["interface"], entry["warm_start"]) == (rate, {"steps": 10})
+    sweep["grid"]["hyperparams"]["interface"] = [rate, None]
+    with pytest.raises(ValueError, match=r"^sweep file: c1 \(interface=None\): warm_start: "
+                                         r"needs an interface"):
+        parse_sweep(sweep)
+    spec = parse_sweep({"algo": "ppo", "timesteps": 10, "grid": {"seed": [0], "hyperparams": {
+        "interface.rate": [0.05, 0.2]}}})
+    trials = grid_trials(spec)
+    assert [t["settings"] for t in trials] == ["interface.rate=0.05", "interface.rate=0.2"]
+    interface = trial_hyperparams(trials[1])["interface"]
+    assert interface == {"kind": "residual", "rate": 0.2, "offset": 0.05,
+                         "scale_observations": True, "history": 3}
 
 
 def test_sweep_markdown_gives_mean_std_and_each_seed():

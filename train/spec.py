@@ -242,6 +242,15 @@ def sb3_keys(algo: str) -> tuple[Key, ...]:
         if p.name not in SET_BY_TRAIN)
 
 
+class SpecError(ValueError):
+    """A bad key of a hyperparameter entry; ``keys``: the dotted names in the entry of the
+    key named and of those it conflicts with."""
+
+    def __init__(self, message: str, keys: tuple[str, ...]):
+        super().__init__(message)
+        self.keys = keys
+
+
 @dataclass(frozen=True)
 class TrainingSpec:
     """A validated hyperparameter entry (module docstring). ``source``: the file's name in
@@ -295,12 +304,13 @@ def _mapping_keys(key: Key, value: dict, path: str, fail, kind: str | None = Non
 def parse_spec(algo: str, mapping, source: str = "hyperparameters",
                where: str = "") -> TrainingSpec:
     """Validate the hyperparameter entry ``mapping`` of ``algo`` (module docstring): a
-    ``ValueError`` in one line ``"<source>: <key>: <what is wrong>"``, sub-keys dotted and
-    prefixed with ``where`` (a sweep's ``grid.hyperparams``, say)."""
+    :class:`SpecError` in one line ``"<source>: <key>: <what is wrong>"``, sub-keys dotted
+    and prefixed with ``where`` (a sweep's ``grid.hyperparams``, say)."""
     _check_algo(algo)
 
-    def fail(key: str, message: str):
-        raise ValueError(f"{source}: {where + '.' if where else ''}{key}: {message}")
+    def fail(key: str, message: str, *others: str):
+        raise SpecError(f"{source}: {where + '.' if where else ''}{key}: {message}",
+                        (key, *others))
 
     if not isinstance(mapping, dict):
         raise ValueError(f"{source}: {where or 'the entry'}: must be a mapping of keys, got "
@@ -343,7 +353,7 @@ def parse_spec(algo: str, mapping, source: str = "hyperparameters",
         except (ValueError, TypeError) as err:
             fail("env_kwargs", str(err))
     if fields["warm_start"] is not None and fields["interface"] is None:
-        fail("warm_start", "needs an interface: the expert acts through it")
+        fail("warm_start", "needs an interface: the expert acts through it", "interface")
     made = {name: LinearSchedule(linear_start(value))
             if name in SCHEDULED and isinstance(value, str) else value
             for name, value in mapping.items() if name in sb3}

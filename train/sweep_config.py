@@ -14,17 +14,24 @@ and friction models, the validation suite of the metric, and a grid::
       algo: [ppo]                             # optional, instead of the top-level algo
       held_out: [null, parameter_based]       # models left out of training (null: none)
       env_kwargs: {reward_lock_weight: [1.0, 2.0]}
-      hyperparams: {learning_rate: [1.0e-4, 3.0e-4]}
+      hyperparams:
+        learning_rate: [1.0e-4, 3.0e-4]
+        interface.rate: [0.05, 0.1]           # a sub-key of the entry's interface
+        # or whole mappings: interface: [{kind: rate, max_step: 0.05}, null]
 
 or, instead of grid values, a search: ``search: optuna``, ``num_samples`` (configurations
 sampled, each trained with every seed of ``grid.seed``) and ``space`` (``hyperparams``
 and ``env_kwargs``, each key given as ``{uniform: [low, high]}``, ``{loguniform: [low,
 high]}``, ``{randint: [low, high]}`` (high excluded) or ``{choice: [a, b, ...]}``).
+Hyperparameters are the keys of a hyperparameter file (:mod:`train.spec`); in the grid
+and the space a dotted key (``interface.rate``) sets one sub-key of the entry's mapping
+(:func:`train.spec.override`).
 
 :func:`load_sweep` checks everything it can before any trial starts (unknown keys at
 every level, unknown friction models and algorithms, empty lists, env kwargs against the
-env config, hyperparameter names against the algorithm's constructor) and raises
-``ValueError`` with one line naming the file and the key. :func:`grid_trials` expands the
+env config, every configuration's hyperparameter entry through
+:func:`train.spec.parse_spec`, and its cars) and raises ``ValueError`` with one line
+naming the file and the key. :func:`grid_trials` expands the
 grid; :func:`search_trial` turns one sampled configuration into a trial. A trial is a
 plain dict (it travels through Ray as JSON-like data). This module never imports Ray.
 """
@@ -32,7 +39,6 @@ plain dict (it travels through Ray as JSON-like data). This module never imports
 from __future__ import annotations
 
 import hashlib
-import inspect
 import itertools
 import json
 from dataclasses import dataclass
@@ -40,7 +46,7 @@ from pathlib import Path
 
 import yaml
 
-from . import ALGO_CLASSES
+from .spec import ALGOS, SpecError, load_entry, override, parse_spec
 
 # the env, the trainer and SB3 are imported where they are used: a Ray worker that only
 # reports an earlier result, and the driver's trial names, never load them
@@ -50,13 +56,6 @@ GRID_KEYS = ("seed", "algo", "held_out", "env_kwargs", "hyperparams")
 SPACE_KEYS = ("hyperparams", "env_kwargs")
 DISTRIBUTIONS = ("uniform", "loguniform", "randint", "choice")
 SEARCHES = ("optuna",)
-# entries of a hyperparameter file that train.train.train reads besides SB3's arguments
-INTERFACE_KEYS = ("n_envs", "policy", "max_pressure_step", "slip_target", "residual_rate",
-                  "residual_offset", "residual_penalty", "residual_gain", "privileged_critic",
-                  "scale_observations", "obs_history", "warm_start")
-# constructor arguments that train.train.train sets itself
-_SET_BY_TRAIN = ("self", "policy", "env", "tensorboard_log", "verbose", "seed", "device",
-                 "_init_setup_model")
 TRIAL_INDEX = "__trial_index__"  # the repeat index ray.tune.search.Repeater puts in a config
 
 
@@ -125,34 +124,23 @@ def _values(source: str, key: str, value) -> list:
     return values
 
 
-def _no_numeric_strings(source: str, key: str, value) -> None:
-    """YAML reads ``1e-4`` (without a dot) as text: refuse a string that is a number."""
-    if isinstance(value, str):
-        try:
-            float(value)
-        except ValueError:
-            return
-        _fail(source, key, f"{value!r} is text, not a number (YAML reads 1e-4 as text; "
-              "write 1.0e-4)")
-
-
-def _hyperparam_names(algo: str) -> tuple[str, ...]:
-    from agents.pretrained import sb3_class
-
-    params = inspect.signature(sb3_class(ALGO_CLASSES[algo]).__init__).parameters
-    return tuple(p for p in params if p not in _SET_BY_TRAIN) + INTERFACE_KEYS
-
-
-def _check_hyperparams(source: str, where: str, algos, names) -> None:
+def _check_hyperparams(source: str, where: str, algos, base: dict, overrides: dict) -> None:
+    """The keys of ``overrides`` are valid in each algorithm's shipped entry with ``base``
+    (the sweep's hyperparams) and then ``overrides`` (:func:`train.spec.parse_spec`); the
+    error names ``where`` and the key. An error that involves other keys too (a warm
+    start without an interface, which another grid key may give) is left to the check of
+    the whole configurations (:func:`_check_configs`)."""
+    if "env_kwargs" in overrides:
+        _fail(source, f"{where}.env_kwargs", "env kwargs go in the sweep's own env_kwargs "
+              "(and grid.env_kwargs), not in hyperparams")
+    given = {name.partition(".")[0] for name in overrides}
     for algo in algos:
-        valid = _hyperparam_names(algo)
-        for name in names:
-            if name == "env_kwargs":
-                _fail(source, f"{where}.env_kwargs", "env kwargs go in the sweep's own "
-                      "env_kwargs (and grid.env_kwargs), not in hyperparams")
-            if name not in valid:
-                _fail(source, f"{where}.{name}",
-                      f"unknown hyperparameter of {ALGO_CLASSES[algo]}; valid: {list(valid)}")
+        try:
+            parse_spec(algo, override(override(load_entry(algo)[1], base), overrides),
+                       source, where)
+        except SpecError as err:
+            if {key.partition(".")[0] for key in err.keys} <= given:
+                raise
 
 
 def _check_env_kwargs(source: str, where: str, kwargs: dict) -> None:
@@ -187,7 +175,17 @@ def _int(source: str, key: str, value, low: int) -> int:
     return value
 
 
-def _space(source: str, raw: dict, algos) -> dict:
+def _samples(kind: str, args: list) -> list:
+    """Values a distribution draws that stand for all it draws: a choice's every value,
+    a range's ends (floats for uniform and loguniform, the last integer for randint)."""
+    if kind == "choice":
+        return args
+    if kind == "randint":
+        return [args[0], args[1] - 1]
+    return [float(a) for a in args]
+
+
+def _space(source: str, raw: dict, algos, base: dict) -> dict:
     space = _mapping(source, "space", raw.get("space"))
     _unknown(source, "space", space, SPACE_KEYS)
     out = {}
@@ -204,20 +202,18 @@ def _space(source: str, raw: dict, algos) -> dict:
                 _fail(source, key, f"unknown distribution {kind!r}; valid: {list(DISTRIBUTIONS)}")
             if not isinstance(args, list) or not args:
                 _fail(source, key, f"{kind} needs a list of values, got {args!r}")
-            for v in args:
-                _no_numeric_strings(source, key, v)
             if kind != "choice" and (len(args) != 2 or not all(
                     isinstance(v, (int, float)) and not isinstance(v, bool) for v in args)
                     or args[0] >= args[1]):
                 _fail(source, key, f"{kind} needs [low, high] with low < high, got {args!r}")
             if kind == "loguniform" and args[0] <= 0:
                 _fail(source, key, f"loguniform needs low > 0, got {args!r}")
-            if part == "env_kwargs":
-                for v in args:
+            for v in _samples(kind, args):
+                if part == "env_kwargs":
                     _check_env_kwargs(source, key, {name: v})
+                else:
+                    _check_hyperparams(source, "space.hyperparams", algos, base, {name: v})
             resolved[name] = [kind, list(args)]
-        if part == "hyperparams":
-            _check_hyperparams(source, "space.hyperparams", algos, resolved)
         out[part] = resolved
     if not out["hyperparams"] and not out["env_kwargs"]:
         _fail(source, "space", "a search needs at least one entry under space.hyperparams "
@@ -231,7 +227,7 @@ def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
     from envs.friction import FRICTION_MODELS
 
     from .scenarios import SUITES
-    from .train import ALGOS, TRAINING_MODELS, load_hyperparams
+    from .train import TRAINING_MODELS
 
     if not isinstance(raw, dict):
         raise ValueError(f"{source}: a sweep file is a mapping of keys {list(SWEEP_KEYS)}")
@@ -267,10 +263,13 @@ def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
         if m not in FRICTION_MODELS:
             _fail(source, "models",
                   f"unknown friction model {m!r}; valid: {sorted(FRICTION_MODELS)}")
+    for algo in algos:  # the shipped entries load (a missing shipped file, for example)
+        try:
+            load_entry(algo)
+        except ValueError as err:
+            _fail(source, "algo", str(err))
     hyperparams = _mapping(source, "hyperparams", raw.get("hyperparams"))
-    for k, v in hyperparams.items():
-        _no_numeric_strings(source, f"hyperparams.{k}", v)
-    _check_hyperparams(source, "hyperparams", algos, hyperparams)
+    _check_hyperparams(source, "hyperparams", algos, {}, hyperparams)
     env_kwargs = _mapping(source, "env_kwargs", raw.get("env_kwargs"))
     _check_env_kwargs(source, "env_kwargs", env_kwargs)
     held_out = [_held_out(source, v, models)
@@ -281,16 +280,10 @@ def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
                for k, v in _mapping(source, "grid.hyperparams", grid.get("hyperparams")).items()}
     for k, values in grid_hp.items():
         for v in values:
-            _no_numeric_strings(source, f"grid.hyperparams.{k}", v)
-    _check_hyperparams(source, "grid.hyperparams", algos, grid_hp)
+            _check_hyperparams(source, "grid.hyperparams", algos, hyperparams, {k: v})
     for combo in itertools.product(*grid_env.values()):
         _check_env_kwargs(source, "grid.env_kwargs",
                           {**env_kwargs, **dict(zip(grid_env, combo, strict=True))})
-    for algo in algos:  # the merged entries load (a missing shipped file, for example)
-        try:
-            load_hyperparams(algo)
-        except ValueError as err:
-            _fail(source, "algo", str(err))
     search = raw.get("search")
     space: dict = {}
     num_samples = 1
@@ -304,7 +297,7 @@ def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
         if multi:
             _fail(source, multi[0], "a search takes one value per grid key besides "
                   "grid.seed; put the values to explore under space")
-        space = _space(source, raw, algos)
+        space = _space(source, raw, algos, hyperparams)
     else:
         for key in ("num_samples", "space"):
             if key in raw:
@@ -319,24 +312,26 @@ def parse_sweep(raw, source: str = "sweep file") -> SweepSpec:
         grid_env_kwargs=grid_env, grid_hyperparams=grid_hp, search=search,
         num_samples=num_samples, space=space,
     )
-    _check_cars(spec)
+    _check_configs(spec)
     return spec
 
 
-def _check_cars(spec: SweepSpec) -> None:
-    """Every configuration's ``n_envs`` splits evenly over its training groups
-    (:func:`train.train.check_n_envs`): the grid's configurations, or a search's base
-    (a sampled ``n_envs`` is checked when its trial starts)."""
-    from .train import check_n_envs, training_groups
+def _check_configs(spec: SweepSpec) -> None:
+    """Every configuration's hyperparameter entry is valid (:func:`train.spec.parse_spec`:
+    the grid's values together) and its ``n_envs`` splits evenly over its training groups
+    (:func:`train.train.check_n_envs`): the grid's configurations, or a search's base (a
+    sampled ``n_envs`` is checked when its trial starts)."""
+    from .roads import training_groups
+    from .train import check_n_envs
 
     trials = grid_trials(spec) if spec.search is None else [search_trial(spec, {})]
     for trial in {t["config"]: t for t in trials}.values():
-        groups = len(training_groups(trial["models"], {}))
-        n_envs = trial_hyperparams(trial).get("n_envs", groups)
         where = (f"{spec.source}: the search's base entry" if spec.search else
                  f"{spec.source}: {trial['config']}"
                  + (f" ({trial['settings']})" if trial["settings"] != "(base)" else ""))
-        check_n_envs(n_envs, groups, where)
+        entry = parse_spec(trial["algo"], trial_hyperparams(trial), where)
+        groups = len(training_groups(trial["models"], {}))
+        check_n_envs(groups if entry.n_envs is None else entry.n_envs, groups, where)
 
 
 def load_sweep(path: Path) -> SweepSpec:
@@ -412,8 +407,7 @@ def search_trial(spec: SweepSpec, sample: dict, index: int = 0) -> dict:
 
 
 def trial_hyperparams(trial: dict) -> dict:
-    """The full hyperparameter entry of a trial: the algorithm's shipped entry updated with
-    the trial's overrides (top-level keys replaced whole)."""
-    from .train import load_hyperparams
-
-    return {**load_hyperparams(trial["algo"]), **trial["hyperparams"]}
+    """The full hyperparameter entry of a trial: the algorithm's shipped entry with the
+    trial's overrides (:func:`train.spec.override`: top-level keys replaced whole, dotted
+    ones inside their mapping)."""
+    return override(load_entry(trial["algo"])[1], trial["hyperparams"])

@@ -5,7 +5,7 @@
 # the seeker's pressure reaches the dump/hold/build valves of the hydraulic modulator
 # through the env's valve map. The warm start fits the categorical head to the seeker's own
 # target (class 1) with label smoothing 0.3: probabilities (0.1, 0.8, 0.1). Otherwise as
-# ppo.yml, whose header lists the keys. Measured results: docs/learning.md.
+# ppo.yml. Keys: ppo.yml's header. Measured results: docs/learning.md.
 QuarterCarBraking-v0:
   n_envs: 40
   policy: MlpPolicy

@@ -11,10 +11,7 @@ checkpoint_freq: 256
 eval_freq: 1000000       # no periodic evaluation
 hyperparams:
   n_envs: 4
-  residual_rate: null
-  residual_offset: null
-  scale_observations: false
-  obs_history: 1
+  interface: null          # pressure actions: the SB3 model acts on the env directly
   n_steps: 64
   batch_size: 64
   n_epochs: 1
