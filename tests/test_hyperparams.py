@@ -51,11 +51,12 @@ def test_the_ppo_setups_are_the_shipped_policies(name, setup):
     1280."""
     spec = load_spec("ppo", HYPERPARAMS_DIR / setup)
     card = json.loads((POLICIES_DIR / f"{name}.json").read_text())
-    interface = card["rate_interface"]
-    assert spec.interface == {"kind": "residual", "rate": interface["residual_rate"],
-                              "offset": interface["residual_offset"],
-                              "scale_observations": interface["obs_scale"] is not None,
-                              "history": interface["history"]}
+    interface = card["agent_interface"]
+    inputs, adapter = interface["inputs"], interface["adapter"]
+    assert spec.interface == {"kind": interface["kind"], "rate": adapter["rate"],
+                              "offset": adapter["offset"],
+                              "scale_observations": inputs["scale"] is not None,
+                              "history": inputs["history"]}
     assert spec.env_kwargs.get("action_mode", "pressure") == card["action_mode"]
     assert {**card["hyperparams"], "batch_size": 1280} == {"policy": spec.policy, **spec.sb3}
     assert spec.n_envs * spec.sb3["n_steps"] == 4 * 1280
