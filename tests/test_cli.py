@@ -226,9 +226,12 @@ def test_ctrl_c_saves_a_checkpoint_says_how_to_resume_and_the_resume_says_so(tmp
     assert f"newest complete checkpoint, {checkpoint}" in done.stderr
     assert (out / "final_model.zip").is_file()
 
-    # the checkpoint is PPO's: --algo sac is one line before anything runs
+    # the checkpoint is PPO's: --algo sac (with a SAC file) is one line before anything runs
+    sac_config = tmp_path / "tiny_sac.yml"
+    sac_config.write_text("QuarterCarBraking-v0:\n  n_envs: 4\n  policy: MlpPolicy\n")
     sac = [w if w != "ppo" else "sac" for w in resume]
     sac[sac.index("--resume") + 1] = str(checkpoint)
+    sac[sac.index("--config") + 1] = str(sac_config)
     done = subprocess.run(sac, cwd=tmp_path, capture_output=True, text=True, timeout=240)
     assert done.returncode == 2
     assert done.stderr.splitlines() == [
