@@ -36,23 +36,20 @@ class MixedBrakingVecEnv(VecEnv):
         self.render_mode = None
         self._bounds = np.cumsum([0] + [g.num_envs for g in groups])
         super().__init__(int(self._bounds[-1]), first.observation_space, first.action_space)
-        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)  # every car's steps
         self._actions = np.zeros((self.num_envs, 1))
-        self._valve = first._batch._valve
+        self._valve = first.is_valve
         self._cars_of = [(g, j) for g in groups for j in range(g.num_envs)]
-        self._rows = []  # each group's rows of the actions
-        for g, sl in zip(groups, self._slices(), strict=True):
-            g._elapsed = self._elapsed[sl]  # views: end_of_period counts for every group
-            self._rows.append(self._actions[sl])
+        self._rows = [self._actions[sl] for sl in self._slices()]  # each group's actions
 
     def _slices(self):
         return [slice(a, b) for a, b in zip(self._bounds[:-1], self._bounds[1:], strict=True)]
 
     def reset(self):
         for g, sl in zip(self.groups, self._slices(), strict=True):
-            g._seeds = self._seeds[sl]
-            g._options = self._options[sl]
+            g.set_reset_arguments(self._seeds[sl], self._options[sl])
         obs = np.concatenate([g.reset() for g in self.groups])
+        self._elapsed[:] = 0
         self.reset_infos = [i for g in self.groups for i in g.reset_infos]
         self._reset_seeds()
         self._reset_options()
@@ -63,7 +60,7 @@ class MixedBrakingVecEnv(VecEnv):
 
     def step_wait(self):
         for g, rows in zip(self.groups, self._rows, strict=True):
-            g._batch.step(rows)
+            g.step_batch(rows)
         return end_of_period(self.groups, self._cars_of, self._elapsed)
 
     @property

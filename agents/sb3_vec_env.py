@@ -6,7 +6,7 @@
 ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]`` flags the time limit,
 and the returned observation is the new episode's first), but steps all cars in one
 compiled call. ``cars=[{...}, ...]`` gives each car overrides of its own (its road,
-surface, speed, noise or observer: ``envs.batch.CAR_KEYS``), so that one batch holds
+surface, speed, noise or observer: ``envs.config.CAR_KEYS``), so that one batch holds
 what would otherwise be several. With ``render_mode="rgb_array"`` it renders car 0 (or a
 grid of the first ``render_cars``) for SB3's ``VecVideoRecorder``.
 """
@@ -22,8 +22,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from envs import MAX_EPISODE_STEPS
 from envs.actions import action_space
-from envs.batch import BrakingBatch, EpisodeReadout, check_cars, configs_of_cars
-from envs.config import resolve_config
+from envs.batch import BrakingBatch, EpisodeReadout
+from envs.config import check_cars, configs_of_cars, episode_config, resolve_config
 from envs.params import check_count, check_num_threads
 from envs.readout import I_V, OBS_HIGH, OBS_LOW
 from envs.render import Renderer, render_metadata
@@ -38,7 +38,7 @@ class BrakingVecEnv(EpisodeReadout, VecEnv):
     fixed from one reset to the next and an autoreset never changes a car that is
     mid-episode.
 
-    ``cars``: one dict of overrides per car (keys of ``envs.batch.CAR_KEYS`` only: theta,
+    ``cars``: one dict of overrides per car (keys of ``envs.config.CAR_KEYS`` only: theta,
     surface, v0, omega_noise, observer and the observer's initial offsets), on top of
     the config; reset options are applied on top of each car's. ``config`` is the shared
     config, ``car_configs`` each car's.
@@ -84,7 +84,7 @@ class BrakingVecEnv(EpisodeReadout, VecEnv):
         for i in range(self.num_envs):
             if self._seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(self._seeds[i])
-        self.config = BrakingBatch.resolve(options or None, self._base_config)
+        self.config = episode_config(options or None, self._base_config)
         self._batch.reconfigure(configs_of_cars(self._cars, self._base_config, options or None))
         for i in range(self.num_envs):
             self._batch.reset_car(i, self._rngs[i])
@@ -102,17 +102,37 @@ class BrakingVecEnv(EpisodeReadout, VecEnv):
         self._actions = self._batch.load_actions(actions)
 
     def step_wait(self):
-        self._batch.step(self._actions)
+        self.step_batch(self._actions)
         obs, rewards, dones, infos = end_of_period([self], self._cars_of, self._elapsed)
         if self._renderer is not None:
             self._renderer.restart(np.flatnonzero(dones))
             self._renderer.record(self._batch.info_values)
         return obs, rewards, dones, infos
 
+    def set_reset_arguments(self, seeds: list, options: list[dict]) -> None:
+        """The seed (an int or None) and the reset options (a dict) of each car for the
+        next :meth:`reset`: what SB3's ``seed()`` and ``set_options()`` set, given car by
+        car (``num_envs`` of each)."""
+        if len(seeds) != self.num_envs or len(options) != self.num_envs:
+            raise ValueError(f"BrakingVecEnv: set_reset_arguments needs {self.num_envs} seeds "
+                             f"and options, got {len(seeds)} and {len(options)}")
+        self._seeds = list(seeds)
+        self._options = list(options)
+
+    @property
+    def is_valve(self) -> bool:
+        """Whether the actions are valve actions (``action_mode="valve"``: 0, 1 or 2)."""
+        return self._batch.valve
+
+    def step_batch(self, actions: np.ndarray) -> None:
+        """Step every car one control period with ``actions`` (float64, shape
+        ``(num_envs, 1)``, checked: :func:`envs.batch.load_actions`), without SB3's
+        bookkeeping (:func:`end_of_period` does it)."""
+        self._batch.step(actions)
+
     def _restart(self, i: int) -> None:
         """Start car ``i``'s next episode (an autoreset)."""
         self._batch.reset_car(i, self._rngs[i])
-        self._elapsed[i] = 0
         self.reset_infos[i] = self._info(i)
 
     def render(self, mode: str | None = None) -> np.ndarray | None:
@@ -168,8 +188,8 @@ def end_of_period(envs: list[BrakingVecEnv], cars_of: list[tuple], elapsed: np.n
     """SB3's step results ``(obs, rewards, dones, infos)`` of the cars of ``envs``, env
     after env, once each env's batch has stepped a period, with SAME_STEP autoreset (module
     docstring). ``cars_of[i]``: car ``i``'s ``(env, index in env)``; ``elapsed``: the
-    cars' step counts, of which each env's ``_elapsed`` is a view. The envs share
-    ``max_episode_steps`` and ``full_info``."""
+    cars' step counts (int64), counted here and set to 0 where a car restarts. The envs
+    share ``max_episode_steps`` and ``full_info``."""
     batches = [env._batch for env in envs]
     terminated = np.concatenate([b.info_values[I_V] <= b.sim.v_stop for b in batches])
     obs = np.concatenate([b.observation_values for b in batches])
@@ -191,6 +211,7 @@ def end_of_period(envs: list[BrakingVecEnv], cars_of: list[tuple], elapsed: np.n
         infos[i]["terminal_observation"] = obs[i].copy()
         env, j = cars_of[i]
         env._restart(j)
+        elapsed[i] = 0
         obs[i] = env._batch.observation_values[j]
     return obs, rewards, dones, infos
 
@@ -213,7 +234,7 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, full_info: bool
     ``render_mode="rgb_array"``, ``render_cars``: frames for SB3's ``VecVideoRecorder``
     (:class:`BrakingVecEnv`).
 
-    ``cars``: one dict of overrides per car, keys of ``envs.batch.CAR_KEYS`` (for example
+    ``cars``: one dict of overrides per car, keys of ``envs.config.CAR_KEYS`` (for example
     ``[{"theta": 1.0}, {"theta": 4.0, "omega_noise": 0.03}]``); car ``i`` behaves as car
     ``i`` of a batch of its own config would, to the bit."""
     env = BrakingVecEnv(num_envs, max_episode_steps=max_episode_steps, full_info=full_info,

@@ -60,8 +60,8 @@ def _timed(sim: Simulator, cmd: np.ndarray, observer_on: bool, periods: int) -> 
     settings[core.S_OBSERVER] = 1.0 if observer_on else 0.0
     sim.reset(v0=V0)
     args = (
-        sim._fp,
-        sim._veh,
+        sim.model_vector,
+        sim.vehicle_vector,
         sim._oc,
         sim.plant,
         sim.obs,

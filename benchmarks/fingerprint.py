@@ -162,7 +162,8 @@ def case_rate_truth(hasher: Hasher) -> None:
 
 
 def case_general_path(hasher: Hasher) -> None:
-    from envs.friction import BurckhardtExample, LuGreDynamic, LuGrePseudoStatic
+    from envs.friction import LuGreDynamic, LuGrePseudoStatic
+    from envs.friction.example_user_model import BurckhardtExample
 
     single(hasher, friction_model=LuGrePseudoStatic(alpha=0.8), v0=15.0)
     single(hasher, friction_model=LuGreDynamic(alpha=1.0), v0=15.0)
@@ -238,7 +239,8 @@ def case_simulator(hasher: Hasher) -> None:
 def case_steady(hasher: Hasher) -> None:
     """``mu_steady`` and ``peak`` of every built-in model (the cfuncs the controllers and
     the oracles use), on a grid of slip, speed and road."""
-    from envs.friction import FRICTION_MODELS, BurckhardtExample, make_friction_model
+    from envs.friction import FRICTION_MODELS, make_friction_model
+    from envs.friction.example_user_model import BurckhardtExample
 
     slip = np.concatenate([np.linspace(-1.2, 1.2, 241), [0.0, 1e-9, 1.0 - 1e-7, 1.0]])
     for name in sorted(FRICTION_MODELS):

@@ -12,7 +12,10 @@ training wrappers import them; the compiled control period calls :func:`command`
   ``0`` dump (``P = 0``: outlet open), ``1`` hold (``P = HOLD``: both closed, the
   applied pressure stays), ``2`` build (``P = p_max``, the supply pressure: inlet open).
   The modulator's rate limits set how fast the pressure moves (``actuator="hydraulic"``
-  is required).
+  is required: ``MODE_NEEDS``).
+
+What a mode needs of the rest of the config is in ``MODE_NEEDS``, checked by
+:func:`check_action_mode` (which :func:`envs.config.resolve_config` calls).
 
 The inverse maps (:func:`action_for_pressure`) give the action that commands a wanted
 pressure, for controllers that compute pressures and for the rate-action wrappers.
@@ -32,6 +35,11 @@ ACTION_MODES = ("pressure", "pressure_rate", "valve")
 MODE_PRESSURE, MODE_PRESSURE_RATE, MODE_VALVE = range(3)  # ids in the compiled map
 VALVE_DUMP, VALVE_HOLD, VALVE_BUILD = range(3)
 VALVE_ACTIONS = ("dump", "hold", "build")
+# What a mode needs of the rest of the config: mode -> ((key, value, why), ...).
+MODE_NEEDS = {
+    "valve": (("actuator", "hydraulic", "the valves' flow is the modulator's build_rate and "
+               "dump_rate"),),
+}
 
 
 def mode_id(mode: str) -> int:
@@ -40,6 +48,19 @@ def mode_id(mode: str) -> int:
         raise ValueError(f"config key 'action_mode' must be one of {list(ACTION_MODES)}, got "
                          f"{mode!r}")
     return ACTION_MODES.index(mode)
+
+
+def check_action_mode(config: dict) -> int:
+    """The compiled map's id of ``config["action_mode"]``, after checking that the config
+    has what the mode needs (``MODE_NEEDS``); a one-line ``ValueError`` names the mode,
+    the key it needs, its value and why otherwise."""
+    mode = config["action_mode"]
+    m = mode_id(mode)
+    for key, value, why in MODE_NEEDS.get(mode, ()):
+        if config[key] != value:
+            raise ValueError(f"config key 'action_mode' {mode!r} needs {key}={value!r} ({why}), "
+                             f"got {key}={config[key]!r}")
+    return m
 
 
 def action_space(mode: str) -> spaces.Space:

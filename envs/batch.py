@@ -17,17 +17,22 @@ from observer.kernel import N_OBS
 from . import core, readout
 from .actions import MODE_VALVE, check_valves, mode_id
 from .actuator import ACTUATOR_KEYS
-from .config import resolve_config
+from .config import CAR_KEYS
 from .friction.base import N_SURFACE
 from .friction.presets import SurfaceFrictionModel
+from .observation import OBSERVATION_MODES
 from .readout import INFO_KEYS, N_INFO, REWARD_TERMS
 from .road import RoadProfile, SurfaceProfile, piece_table
-from .simulator import Simulator, observer_constants_row
+from .simulator import Simulator
 
 _PHYSICS_KEYS = ("friction_model", "control_dt", "physics_dt", "v_stop") + ACTUATOR_KEYS
-# The config keys that may differ from car to car of one batch; every other key is shared.
-CAR_KEYS = ("theta", "surface", "v0", "omega_noise", "observer", "v_hat0_offset",
-            "omega_hat0_offset")
+
+
+def chunk_bounds(n: int, chunks: int) -> np.ndarray:
+    """Boundaries ``b[0] = 0 < ... < b[T] = n`` of ``T = min(chunks, n)`` near-equal
+    contiguous groups of cars (int64): the threaded entry's units of work."""
+    t = max(min(chunks, n), 1)
+    return np.array([c * n // t for c in range(t + 1)], dtype=np.int64)
 
 
 def car_configs(config, n: int) -> list[dict]:
@@ -46,39 +51,6 @@ def car_configs(config, n: int) -> list[dict]:
                 f"the cars of one batch may differ only in {list(CAR_KEYS)}; car {i} differs "
                 f"from car 0 in {differ}"
             )
-    return configs
-
-
-def check_cars(cars, n: int) -> list[dict] | None:
-    """``cars`` (None, or ``n`` dicts of per-car overrides with keys in ``CAR_KEYS``) as a
-    list; a ``ValueError`` names what is wrong."""
-    if cars is None:
-        return None
-    cars = list(cars)
-    if len(cars) != n or not all(isinstance(c, dict) for c in cars):
-        raise ValueError(f"cars must be {n} dicts of per-car overrides (one per car), got "
-                         f"{len(cars)} entries")
-    for i, car in enumerate(cars):
-        bad = sorted(set(car) - set(CAR_KEYS))
-        if bad:
-            raise ValueError(f"cars[{i}] has key(s) {bad} that cannot differ from car to car; "
-                             f"allowed: {list(CAR_KEYS)}")
-    return cars
-
-
-def configs_of_cars(cars: list[dict] | None, base: dict, options: dict | None = None):
-    """What a batch takes: the resolved ``base`` with ``options`` when ``cars`` is None,
-    else one resolved config per car, ``base`` with the car's overrides, then ``options``
-    (equal overrides resolve once, to one shared dict)."""
-    if cars is None:
-        return BrakingBatch.resolve(options, base)
-    distinct: dict[str, dict] = {}
-    configs = []
-    for car in cars:
-        key = repr(sorted(car.items()))
-        if key not in distinct:
-            distinct[key] = BrakingBatch.resolve(options, resolve_config(car, base=base))
-        configs.append(distinct[key])
     return configs
 
 
@@ -112,7 +84,7 @@ class _Road:
 
 def _roads(configs: list[dict], model) -> tuple[list[_Road], list[int]]:
     """The configs of a batch as :class:`_Road` objects, one per distinct dict (equal
-    overrides share one, :func:`configs_of_cars`), and each car's road."""
+    overrides share one, :func:`envs.config.configs_of_cars`), and each car's road."""
     index: dict[int, int] = {}  # id of a config dict -> its road
     roads: list[_Road] = []
     for cfg in configs:
@@ -217,7 +189,7 @@ class BrakingBatch:
 
     def __init__(self, config, n: int, num_threads: int = 1) -> None:
         self.n = n
-        self._chunks = readout.chunk_bounds(n, num_threads)
+        self._chunks = chunk_bounds(n, num_threads)
         self._threaded = self._chunks.size > 2
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.episodes = np.zeros(n, dtype=np.int64)  # episodes each car has begun (reset_car)
@@ -269,13 +241,15 @@ class BrakingBatch:
         config = configs[0]
         if rebuild:
             self.sim = _simulator(config, self.n)
+        self._physics_groups(configs)
+        if rebuild:
             self._step = self._entry()
+        self._rc = readout.episode_constants(config, self.sim.vehicle.r)
         self._call = None  # the arguments' types may change: _run finds the overload again
         self.car_configs = configs
         self.config = config
         self.action_mode = mode_id(config["action_mode"])
-        self._valve = self.action_mode == MODE_VALVE
-        self._rc = readout.episode_constants(config, self.sim.vehicle.r)
+        self.valve = self.action_mode == MODE_VALVE  # the actions are valve actions
         self._roads, self._car_road = _roads(configs, self.sim.model)
         self._theta_pieces = self._pieces(
             lambda road: road.profile, lambda road: road.profile.thetas[:, None], 1)
@@ -283,7 +257,7 @@ class BrakingBatch:
                                             lambda road: road.surfaces, N_SURFACE)
         self._noisy = [i for i in range(self.n) if configs[i]["omega_noise"] > 0]
         self._noise = np.zeros((self.n, self.sim.n_sub))
-        self._physics_groups(configs)
+        self._no_noise = np.zeros((self.n, self.sim.n_sub))
 
     def _pieces(self, profile_of, values_of, width: int) -> tuple:
         """``(rows, starts, values)`` of :func:`envs.road.pieces_now` for the cars whose
@@ -305,19 +279,12 @@ class BrakingBatch:
         """The bounds of the compiled call's groups (a new group wherever the observer or
         the noise level changes from one car to the next, and at every thread chunk),
         with each group's observer constants and settings."""
-        sim = self.sim
         keys = [(cfg["observer"], cfg["omega_noise"]) for cfg in configs]
         starts = {0} | {i for i in range(1, self.n) if keys[i] != keys[i - 1]}
         self._bounds = np.array(sorted(starts | set(self._chunks.tolist())), dtype=np.int64)
         lows = self._bounds[:-1]
-        self._oc = np.array([observer_constants_row(sim.vehicle, keys[i][0], sim.physics_dt)
-                             for i in lows])
-        self._settings = np.tile(sim._settings, (lows.size, 1))
-        self._settings[:, core.S_OMEGA_NOISE] = [keys[i][1] for i in lows]
-
-    @staticmethod
-    def resolve(overrides: dict | None, base: dict) -> dict:
-        return resolve_config(overrides, base=base) if overrides else base
+        self._oc, self._settings = self.sim.group_constants(
+            [keys[i][0] for i in lows], [keys[i][1] for i in lows])
 
     # -- episodes ----------------------------------------------------------------
     def reset_car(self, i: int, rng: np.random.Generator) -> None:
@@ -354,15 +321,14 @@ class BrakingBatch:
 
     def load_actions(self, actions) -> np.ndarray:
         """:func:`load_actions` into the batch's own float64 array (n, 1), returned."""
-        return load_actions(actions, self._actions, self._valve)
+        return load_actions(actions, self._actions, self.valve)
 
     def step(self, actions: np.ndarray, frozen: np.ndarray | None = None) -> None:
         """Apply ``actions`` (from :meth:`load_actions`) for one control period (a car has
         terminated when ``info_values[I_V] <= sim.v_stop``).
 
         Cars listed in ``frozen`` (indices, set at rest by the caller) draw no noise."""
-        sim = self.sim
-        noise = sim._no_noise
+        noise = self._no_noise
         if self._noisy:
             noise = self._noise
             skip = () if frozen is None else set(frozen.tolist())
@@ -378,7 +344,7 @@ class BrakingBatch:
         path). Returns ``(observation, reward, terminated, info)``."""
         sim = self.sim
         noisy = self._roads[0].noisy
-        noise = self.rngs[0].standard_normal((1, sim.n_sub)) if noisy else sim._no_noise
+        noise = self.rngs[0].standard_normal((1, sim.n_sub)) if noisy else self._no_noise
         self._actions[0, 0] = action
         self._run(self._actions, noise)
         values = self.info_values[:, 0].tolist()  # one read of the car's column
@@ -391,10 +357,10 @@ class BrakingBatch:
         """The arguments of the compiled period call (:func:`readout.episode_entry`)."""
         sim = self.sim
         return (
-            sim._fp, sim._veh, self._oc, sim.plant, sim.obs, self._cmd, sim.theta,
-            sim.surface_params, noise, self._settings, self._st, self._ob, actions, self._rc,
-            self.v0, self.d_ref, self._prev, self.info_values, self.observation_values,
-            self._bounds, self._theta_pieces, self._surface_pieces,
+            sim.model_vector, sim.vehicle_vector, self._oc, sim.plant, sim.obs, self._cmd,
+            sim.theta, sim.surface_params, noise, self._settings, self._st, self._ob, actions,
+            self._rc, self.v0, self.d_ref, self._prev, self.info_values,
+            self.observation_values, self._bounds, self._theta_pieces, self._surface_pieces,
         )
 
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
@@ -415,7 +381,7 @@ class BrakingBatch:
     def observation_names(self) -> tuple[str, ...]:
         """The names of the observation's entries: the estimates', or the truth's when
         the config's ``observation`` is ``"truth"``."""
-        return readout.OBSERVATION_MODES[self.config["observation"]]
+        return OBSERVATION_MODES[self.config["observation"]]
 
     def observations(self) -> np.ndarray:
         """float32 array (n, 5) in ``OBSERVATION_NAMES`` order, clipped to the bounds."""

@@ -9,7 +9,7 @@ from gymnasium import spaces
 
 from .actions import action_space, action_value
 from .batch import BrakingBatch, EpisodeReadout
-from .config import default_config, resolve_config
+from .config import default_config, episode_config, resolve_config
 from .readout import OBS_HIGH, OBS_LOW
 from .render import HUMAN_FPS, Renderer, display_backend, frame_skip, render_metadata
 
@@ -186,7 +186,7 @@ class QuarterCarBrakingEnv(EpisodeReadout, gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self.config = BrakingBatch.resolve(options, self._base_config)
+        self.config = episode_config(options, self._base_config)
         self._batch.reconfigure(self.config)
         self._batch.reset_car(0, self.np_random)
         if self._renderer is not None:

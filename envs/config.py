@@ -1,6 +1,10 @@
 """The environment's configuration: one validated default, overridable at ``make`` time
 and per episode through ``reset(options=...)`` (highway-env style, but strict: an unknown
-or misspelt key is an error).
+or misspelt key is an error), and per car of a batch in the ``CAR_KEYS``.
+
+Everything a batch takes comes from here: :func:`resolve_config` (one config),
+:func:`episode_config` (a reset's options on top) and :func:`configs_of_cars` (one per
+car).
 """
 
 from __future__ import annotations
@@ -10,15 +14,18 @@ from typing import Any
 
 from observer.params import OBSERVER_FIELDS, ObserverParams
 
-from .actions import mode_id
+from .actions import check_action_mode
 from .actuator import ACTUATOR_KEYS, resolve_actuator
 from .friction.base import FrictionModel
 from .friction.registry import FRICTION_MODELS, SURFACE_MODELS, resolve_friction_model, surfaces
-from .readout import OBSERVATION_MODES
+from .observation import OBSERVATION_MODES
 from .road import SurfaceProfile, parse_theta
 from .simulator import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT, DEFAULT_V_STOP
 
 MAX_EPISODE_TIME = 30.0  # [s] registered time limit: covers a 40 m/s stop at theta = 5
+# The config keys that may differ from car to car of one batch; every other key is shared.
+CAR_KEYS = ("theta", "surface", "v0", "omega_noise", "observer", "v_hat0_offset",
+            "omega_hat0_offset")
 
 
 def default_config() -> dict[str, Any]:
@@ -164,16 +171,11 @@ def resolve_config(overrides: dict | None = None, base: dict | None = None) -> d
     for key in _FINITE:
         config[key] = _number(key, config[key])
     config.update(resolve_actuator(config))
-    mode_id(config["action_mode"])  # validates
+    check_action_mode(config)
     step = _number("max_pressure_step", config["max_pressure_step"])
     if not 0 < step <= 1:
         raise ValueError(f"config key 'max_pressure_step' must be in (0, 1], got {step!r}")
     config["max_pressure_step"] = step
-    if config["action_mode"] == "valve" and config["actuator"] != "hydraulic":
-        raise ValueError(
-            "config key 'action_mode' 'valve' needs actuator='hydraulic' (the valves' flow "
-            f"is the modulator's build_rate and dump_rate), got actuator={config['actuator']!r}"
-        )
     lock_slip = _number("lock_slip", config["lock_slip"])
     if not 0 < lock_slip <= 1:
         raise ValueError(f"config key 'lock_slip' must be in (0, 1], got {lock_slip!r}")
@@ -228,3 +230,42 @@ def resolve_config(overrides: dict | None = None, base: dict | None = None) -> d
         )
     return config
 
+
+def episode_config(options: dict | None, base: dict) -> dict:
+    """The config of the episodes a reset starts: the resolved ``base`` with the reset
+    ``options`` resolved on top, or ``base`` itself (the same dict) without options."""
+    return resolve_config(options, base=base) if options else base
+
+
+def check_cars(cars, n: int) -> list[dict] | None:
+    """``cars`` (None, or ``n`` dicts of per-car overrides with keys in ``CAR_KEYS``) as a
+    list; a ``ValueError`` names what is wrong."""
+    if cars is None:
+        return None
+    cars = list(cars)
+    if len(cars) != n or not all(isinstance(c, dict) for c in cars):
+        raise ValueError(f"cars must be {n} dicts of per-car overrides (one per car), got "
+                         f"{len(cars)} entries")
+    for i, car in enumerate(cars):
+        bad = sorted(set(car) - set(CAR_KEYS))
+        if bad:
+            raise ValueError(f"cars[{i}] has key(s) {bad} that cannot differ from car to car; "
+                             f"allowed: {list(CAR_KEYS)}")
+    return cars
+
+
+def configs_of_cars(cars: list[dict] | None, base: dict, options: dict | None = None):
+    """What a batch takes (:class:`envs.batch.BrakingBatch`): :func:`episode_config` of
+    ``base`` and ``options`` when ``cars`` (from :func:`check_cars`) is None, else one
+    resolved config per car, ``base`` with the car's overrides, then ``options`` (equal
+    overrides resolve once, to one shared dict)."""
+    if cars is None:
+        return episode_config(options, base)
+    distinct: dict[str, dict] = {}
+    configs = []
+    for car in cars:
+        key = repr(sorted(car.items()))
+        if key not in distinct:
+            distinct[key] = episode_config(options, resolve_config(car, base=base))
+        configs.append(distinct[key])
+    return configs

@@ -1,37 +1,43 @@
-"""What an episode reads out of a control period, compiled: the action's pressure, the
-reward terms, the observation and the ``info`` values of every car, in the same call as
-the core (the single env, the vector env and the SB3 adapter all go through it, so a car
-gives the same bits whichever of them runs it).
+"""The compiled control period of an episode batch, and what binds a friction model into
+compiled code.
+
+A period is one compiled call per model class (:func:`episode_entry`): the action's
+pressure command, the core, then the reward terms, the observation and the ``info``
+values of every car (the single env, the vector env and the SB3 adapter all go through
+it, so a car gives the same bits whichever of them runs it). :func:`model_binding`,
+:func:`compile_notice` and ``SOURCES_STAMP`` serve this entry and the
+:class:`envs.simulator.Simulator`'s.
 
 Layout: ``info[N_INFO, N]`` holds, per car, the ``INFO_KEYS`` values (``locked`` as 0 or
 1), the ``REWARD_TERMS`` and the weighted reward; ``observation[N, 5]`` (float32) the
-observation in ``OBSERVATION_NAMES`` order, clipped to ``[OBS_LOW, OBS_HIGH]``. The
-episode constants ``rc`` are listed by ``RC_FIELDS``.
+observation in the order of :data:`envs.observation.OBSERVATION_NAMES`, clipped to
+``[OBS_LOW, OBS_HIGH]``. The episode constants ``rc`` are listed by ``RC_FIELDS``.
 
-No ``fastmath`` here: the arithmetic is the plain IEEE one of the formulas below (docs/model.md
-and the env's docstring), so that it can be checked against numpy bit for bit.
+No ``fastmath`` in the read-outs: the arithmetic is the plain IEEE one of the formulas
+below (docs/model.md and the env's docstring), so that it can be checked against numpy bit
+for bit.
 """
 
 from __future__ import annotations
 
 import math
+import sys
+import zlib
+from contextlib import contextmanager
+from pathlib import Path
 
 import numba as nb
 import numpy as np
-from numba.core import types
+from numba.core import event, types
 
 from observer.kernel import E_Y, MU_HAT, N_OBS, OMEGA_HAT, OMEGA_MEAS, V_HAT
 
 from . import core
 from .actions import command, mode_id
+from .friction.base import KERNEL_USER, FrictionModel
 from .friction.registry import FRICTION_MODELS
 from .road import pieces_now
-from .simulator import SOURCES_STAMP, compile_notice, kernel_name, model_binding
 
-OBSERVATION_NAMES = ("wheel_speed", "mu_hat", "v_hat", "slip_hat", "pressure")
-# ``observation="truth"`` (an ablation): the true mu, v and slip in the estimates' slots.
-TRUTH_OBSERVATION_NAMES = ("wheel_speed", "mu", "v", "slip", "pressure")
-OBSERVATION_MODES = {"estimates": OBSERVATION_NAMES, "truth": TRUTH_OBSERVATION_NAMES}
 OBS_WHEEL, OBS_MU_HAT, OBS_V_HAT, OBS_SLIP_HAT, OBS_PRESSURE = range(5)  # the slots
 OBS_LOW = np.array([0.0, -3.0, -1.0, -1.0, 0.0], dtype=np.float32)
 OBS_HIGH = np.array([2.0, 3.0, 2.0, 1.0, 1.0], dtype=np.float32)
@@ -181,11 +187,72 @@ def all_finite(actions):
     return True
 
 
-def chunk_bounds(n: int, chunks: int) -> np.ndarray:
-    """Boundaries ``b[0] = 0 < ... < b[T] = n`` of ``T = min(chunks, n)`` near-equal
-    contiguous groups of cars (int64): the threaded entry's units of work."""
-    t = max(min(chunks, n), 1)
-    return np.array([c * n // t for c in range(t + 1)], dtype=np.int64)
+def _sources_stamp() -> int:
+    """A checksum of the modules whose compiled code the cached entries hold besides
+    their own (numba keys a cached function by its own file only, and a cached closure
+    also by the values it holds, which include this stamp): an edit to the core, the
+    action map or the road lookup compiles the entries again."""
+    here = Path(__file__).resolve().parent
+    return zlib.crc32(b"".join((here / name).read_bytes()
+                               for name in ("core.py", "actions.py", "road.py")))
+
+
+SOURCES_STAMP = _sources_stamp()
+
+
+def model_binding(model_cls: type[FrictionModel]) -> tuple:
+    """``(kernel_id, compiled force, has_state)``: what :func:`envs.core.advance` needs to
+    know of a friction model class, for compiled closures to bind as constants. A
+    built-in kernel never calls ``force`` (the core has the formula): None then, so that
+    the closures hold only numbers and numba caches them on disk."""
+    kid = model_cls.kernel_id
+    force = model_cls.compiled()[1] if kid == KERNEL_USER else None
+    return kid, force, model_cls.has_state
+
+
+class _CompileNotice(event.Listener):
+    """Says once on stderr that ``what`` is being compiled, at the first compile that
+    numba starts (its ``numba:compile`` event: a cache miss, never a load from the disk
+    cache)."""
+
+    compiled = 0  # kernels this process has compiled: the first one also compiles the
+    # helpers every model shares
+
+    def __init__(self, what: str, cached: bool) -> None:
+        self.what = what
+        self.cached = cached
+        self.said = False
+
+    def on_start(self, event) -> None:
+        if self.said:
+            return
+        self.said = True
+        about = 12 if _CompileNotice.compiled == 0 else 6  # 2-core CI machine
+        _CompileNotice.compiled += 1
+        after = "cached afterwards" if self.cached else "again in every process"
+        print(f"envs: compiling {self.what} (first use, about {about} s; {after})",
+              file=sys.stderr, flush=True)
+
+    def on_end(self, event) -> None:
+        pass
+
+
+@contextmanager
+def compile_notice(what: str, cached: bool = True):
+    """Within the block, if numba compiles anything, say once on stderr that ``what`` is
+    being compiled (``"the lugre_pseudo_static kernel"``) and that it takes seconds;
+    nothing when it all comes from numba's disk cache. ``cached``: whether numba keeps
+    the result on disk (not for a user model's kernel)."""
+    with event.install_listener("numba:compile", _CompileNotice(what, cached)):
+        yield
+
+
+def kernel_name(model_cls: type[FrictionModel], threaded: bool = False) -> str:
+    """How :func:`compile_notice` names a model's kernel."""
+    kind = "threaded " if threaded else ""
+    if model_cls.kernel_id == KERNEL_USER:
+        return f"the {kind}kernel of user model {model_cls.name!r}"
+    return f"the {kind}{model_cls.name} kernel"
 
 
 _ENTRIES: dict[tuple, object] = {}
@@ -219,10 +286,10 @@ def episode_entry(model_cls, threaded: bool = False):
     in force at each car's distance (``*_pieces``: the ``(rows, starts, values)`` of
     :func:`envs.road.pieces_now`; no rows: none), then maps ``actions[N, 1]`` (finite) to
     the pressure command ``cmd`` of the config's action mode
-    (:func:`envs.actions.command`), runs the
-    core (:func:`envs.core.advance`) and :func:`read_period`, on each group of cars
-    ``[bounds[c], bounds[c + 1])`` (:func:`chunk_bounds`) in turn, or, when ``threaded``,
-    on numba's threads at once (``parallel=True``: one fork and join per period). Group
+    (:func:`envs.actions.command`), runs the core (:func:`envs.core.advance`) and
+    :func:`read_period`, on each group of cars ``[bounds[c], bounds[c + 1])`` in turn
+    (the groups of :class:`envs.batch.BrakingBatch`), or, when ``threaded``, on numba's
+    threads at once (``parallel=True``: one fork and join per period). Group
     ``c`` runs with its own observer constants ``oc[c]`` and settings ``settings[c]``
     (rows of ``(groups, N_OC)`` and ``(groups, N_SETTINGS)`` arrays), so that one call
     steps cars of different observers and wheel-speed noise. ``st``
@@ -232,12 +299,12 @@ def episode_entry(model_cls, threaded: bool = False):
     no bit of the result.
 
     It calls the core itself, not the Simulator's entry. For a built-in kernel the entry
-    holds only numbers (:func:`envs.simulator.model_binding`) and numba caches it on disk
-    with the core; a user model's is compiled once per process.
+    holds only numbers (:func:`model_binding`) and numba caches it on disk with the core;
+    a user model's is compiled once per process.
 
     The entry is compiled (or loaded from numba's cache) here, for the argument types of
     a batch (``ENTRY_TYPES``), once per model class, threading and process; a compile
-    says so once on stderr (:func:`envs.simulator.compile_notice`)."""
+    says so once on stderr (:func:`compile_notice`)."""
     key = (model_cls, threaded)
     if key not in _ENTRIES:
         kid, force, has_state = model_binding(model_cls)

@@ -13,14 +13,9 @@ The surface models take a preset per car: ``Simulator("burckhardt", n=2)`` and
 from __future__ import annotations
 
 import math
-import sys
-import zlib
-from contextlib import contextmanager
-from pathlib import Path
 
 import numba as nb
 import numpy as np
-from numba.core import event
 
 from observer.checks import check_nonnegative, check_positive
 from observer.kernel import (
@@ -41,6 +36,7 @@ from .friction.base import KERNEL_USER, N_SURFACE, FrictionModel
 from .friction.presets import SurfaceFrictionModel
 from .friction.registry import SURFACE_MODELS, resolve_friction_model
 from .params import VehicleParams, check_count
+from .readout import SOURCES_STAMP, compile_notice, kernel_name, model_binding
 
 DEFAULT_PHYSICS_DT = 5e-4  # [s] physics sub-step
 DEFAULT_CONTROL_DT = 5e-3  # [s] control period
@@ -49,74 +45,6 @@ DEFAULT_V_FINE = 2.0  # [m/s] below it each sub-step is split in ceil(v_fine/v) 
 
 _ENTRIES: dict[type, object] = {}
 _CALLED: set[type] = set()  # the model classes whose entry has run (compiled or loaded)
-
-
-def _sources_stamp() -> int:
-    """A checksum of the modules whose compiled code the cached entries hold besides
-    their own (numba keys a cached function by its own file only, and a cached closure
-    also by the values it holds, which include this stamp): an edit to the core, the
-    action map or the road lookup compiles the entries again."""
-    here = Path(__file__).resolve().parent
-    return zlib.crc32(b"".join((here / name).read_bytes()
-                               for name in ("core.py", "actions.py", "road.py")))
-
-
-SOURCES_STAMP = _sources_stamp()
-
-
-def model_binding(model_cls: type[FrictionModel]) -> tuple:
-    """``(kernel_id, compiled force, has_state)``: what :func:`envs.core.advance` needs to
-    know of a friction model class, for compiled closures to bind as constants. A
-    built-in kernel never calls ``force`` (the core has the formula): None then, so that
-    the closures hold only numbers and numba caches them on disk."""
-    kid = model_cls.kernel_id
-    force = model_cls.compiled()[1] if kid == KERNEL_USER else None
-    return kid, force, model_cls.has_state
-
-
-class _CompileNotice(event.Listener):
-    """Says once on stderr that ``what`` is being compiled, at the first compile that
-    numba starts (its ``numba:compile`` event: a cache miss, never a load from the disk
-    cache)."""
-
-    compiled = 0  # kernels this process has compiled: the first one also compiles the
-    # helpers every model shares
-
-    def __init__(self, what: str, cached: bool) -> None:
-        self.what = what
-        self.cached = cached
-        self.said = False
-
-    def on_start(self, event) -> None:
-        if self.said:
-            return
-        self.said = True
-        about = 12 if _CompileNotice.compiled == 0 else 6  # 2-core CI machine
-        _CompileNotice.compiled += 1
-        after = "cached afterwards" if self.cached else "again in every process"
-        print(f"envs: compiling {self.what} (first use, about {about} s; {after})",
-              file=sys.stderr, flush=True)
-
-    def on_end(self, event) -> None:
-        pass
-
-
-@contextmanager
-def compile_notice(what: str, cached: bool = True):
-    """Within the block, if numba compiles anything, say once on stderr that ``what`` is
-    being compiled (``"the lugre_pseudo_static kernel"``) and that it takes seconds;
-    nothing when it all comes from numba's disk cache. ``cached``: whether numba keeps
-    the result on disk (not for a user model's kernel)."""
-    with event.install_listener("numba:compile", _CompileNotice(what, cached)):
-        yield
-
-
-def kernel_name(model_cls: type[FrictionModel], threaded: bool = False) -> str:
-    """How :func:`compile_notice` names a model's kernel."""
-    kind = "threaded " if threaded else ""
-    if model_cls.kernel_id == KERNEL_USER:
-        return f"the {kind}kernel of user model {model_cls.name!r}"
-    return f"the {kind}{model_cls.name} kernel"
 
 
 def _entry(model_cls: type[FrictionModel]):
@@ -286,10 +214,9 @@ class Simulator:
         self._settings[core.S_BUILD] = self.build_rate * physics_dt
         self._settings[core.S_DUMP] = self.dump_rate * physics_dt
         self._settings[core.S_SWITCH] = switch
-        self._fp = self.model.param_vector()
-        self._veh = self.vehicle.as_array()
+        self.model_vector = self.model.param_vector()  # the core's fp
+        self.vehicle_vector = self.vehicle.as_array()  # the core's veh
         self._oc = observer_constants_row(self.vehicle, self.observer, self.physics_dt)
-        self._run = _entry(type(self.model))
         self.plant = np.zeros((self.n, core.N_PLANT + queued))
         self.obs = np.zeros((self.n, N_OBS))
         self.theta = np.ones(self.n)
@@ -300,15 +227,6 @@ class Simulator:
         self._st = np.zeros((core.N_SCRATCH, self.n))  # the core's scratch
         self._ob = np.zeros((N_OBS, self.n))
         self.reset(v0=20.0)
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        del state["_run"]  # a compiled closure: rebuilt on unpickling
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._run = _entry(type(self.model))
 
     # -- state ---------------------------------------------------------------------
     def reset(
@@ -385,15 +303,29 @@ class Simulator:
                 noise = self.rng.standard_normal((self.n, self.n_sub))
             else:
                 noise = self._no_noise
-        args = (self._fp, self._veh, self._oc, self.plant, self.obs, pressure_cmd, self.theta,
-                self.surface_params, noise, self._settings, self._st, self._ob)
+        args = (self.model_vector, self.vehicle_vector, self._oc, self.plant, self.obs,
+                pressure_cmd, self.theta, self.surface_params, noise, self._settings, self._st,
+                self._ob)
         cls = type(self.model)
+        run = _entry(cls)
         if cls in _CALLED:
-            self._run(*args)
+            run(*args)
             return
         with compile_notice(kernel_name(cls) + " (Simulator)", cls.kernel_id != KERNEL_USER):
-            self._run(*args)
+            run(*args)
         _CALLED.add(cls)
+
+    def group_constants(self, observers, omega_noise) -> tuple[np.ndarray, np.ndarray]:
+        """The core's observer constants and settings for groups of this simulator's cars
+        with observers and wheel-speed noise levels of their own (group ``c``:
+        ``observers[c]``, an :class:`ObserverParams`, and ``omega_noise[c]``): arrays of
+        shape ``(groups, N_OC)`` and ``(groups, N_SETTINGS)``, the settings otherwise this
+        simulator's."""
+        oc = np.array([observer_constants_row(self.vehicle, observer, self.physics_dt)
+                       for observer in observers])
+        settings = np.tile(self._settings, (len(observers), 1))
+        settings[:, core.S_OMEGA_NOISE] = omega_noise
+        return oc, settings
 
     # -- read-outs (views or fresh arrays of shape (n,)) ----------------------------
     v = property(lambda self: self.plant[:, core.V], doc="vehicle speed [m/s]")

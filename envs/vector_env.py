@@ -12,8 +12,8 @@ from gymnasium.vector.utils import batch_space
 
 from . import readout
 from .actions import action_space
-from .batch import BrakingBatch, EpisodeReadout, check_cars, configs_of_cars
-from .config import default_config, resolve_config
+from .batch import BrakingBatch, EpisodeReadout
+from .config import check_cars, configs_of_cars, default_config, episode_config, resolve_config
 from .params import check_count, check_num_threads
 from .readout import OBS_HIGH, OBS_LOW
 from .render import CarFrames, Renderer, render_metadata
@@ -95,7 +95,7 @@ class QuarterCarBrakingVectorEnv(EpisodeReadout, VectorEnv):
     ``S + i`` that is given the same options at each of its resets. (Gymnasium's
     ``SyncVectorEnv`` autoresets without the options instead.)
 
-    ``cars=[{...}, ...]``: one dict of overrides per car, keys of ``envs.batch.CAR_KEYS``
+    ``cars=[{...}, ...]``: one dict of overrides per car, keys of ``envs.config.CAR_KEYS``
     only (theta, surface, v0, omega_noise, observer and the observer's initial offsets),
     on top of the config; reset options go on top of each car's. Car ``i`` then
     reproduces a single env of its own config seeded ``S + i``. ``config`` is the shared
@@ -141,7 +141,7 @@ class QuarterCarBrakingVectorEnv(EpisodeReadout, VectorEnv):
         for i, s in enumerate(sub_env_seeds(seed, self.num_envs)):
             if s is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(s)
-        self.config = BrakingBatch.resolve(options, self._base_config)
+        self.config = episode_config(options, self._base_config)
         self._batch.reconfigure(configs_of_cars(self._cars, self._base_config, options))
         for i in range(self.num_envs):
             self._batch.reset_car(i, self._rngs[i])

@@ -17,7 +17,8 @@ from envs import readout
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
 from envs.friction import FRICTION_MODELS
-from envs.simulator import Simulator, compile_notice, kernel_name
+from envs.readout import compile_notice, kernel_name
+from envs.simulator import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
 MESSAGE = "envs: compiling the lugre_pseudo_static kernel (first use, about"
@@ -53,7 +54,7 @@ def test_the_notice_is_said_once_when_numba_compiles_and_not_when_it_does_not(ca
 def test_kernel_names():
     assert kernel_name(FRICTION_MODELS["burckhardt"]) == "the burckhardt kernel"
     assert kernel_name(FRICTION_MODELS["burckhardt"], True) == "the threaded burckhardt kernel"
-    from envs.friction import BurckhardtExample
+    from envs.friction.example_user_model import BurckhardtExample
 
     assert kernel_name(BurckhardtExample) == "the kernel of user model 'burckhardt_example'"
 

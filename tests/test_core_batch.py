@@ -5,7 +5,8 @@ exponents). A car's trajectory must not depend on the batch it is stepped in."""
 import numpy as np
 import pytest
 
-from envs.friction import BurckhardtExample, make_friction_model
+from envs.friction import make_friction_model
+from envs.friction.example_user_model import BurckhardtExample
 from envs.params import VehicleParams
 from envs.simulator import Simulator
 

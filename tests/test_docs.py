@@ -8,7 +8,8 @@ from envs.actions import ACTION_MODES
 from envs.braking_env import QuarterCarBrakingEnv
 from envs.config import default_config
 from envs.friction import FRICTION_MODELS, surfaces
-from envs.readout import INFO_KEYS, OBSERVATION_NAMES, REWARD_TERMS
+from envs.observation import OBSERVATION_NAMES
+from envs.readout import INFO_KEYS, REWARD_TERMS
 from train.scenarios import SUITES
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,7 +11,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import envs
 from envs import ENV_ID, MAX_EPISODE_STEPS, default_config
-from envs.friction import SEED_MODELS, SURFACE_MODELS, BurckhardtExample
+from envs.friction import SEED_MODELS, SURFACE_MODELS
+from envs.friction.example_user_model import BurckhardtExample
 from envs.params import VehicleParams
 
 

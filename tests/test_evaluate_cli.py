@@ -117,5 +117,6 @@ def test_action_mode_runs_the_suite_on_the_valves(tmp_path):
     env = gym.make(envs.ENV_ID, **scenario.config())
     distance = stopping_distance(make_controller("rule_based", env), env, seed=0)
     assert float(rows[0]["stopping_distance_m"]) == distance
-    with pytest.raises(ValueError, match="action_mode 'valve' needs actuator 'hydraulic'"):
+    with pytest.raises(ValueError, match="^Scenario 'x': config key 'action_mode' 'valve' "
+                       "needs actuator='hydraulic'"):
         Scenario("x", "parameter_based", 1.0, 20.0, action_mode="valve")

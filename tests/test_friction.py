@@ -10,13 +10,13 @@ from envs.friction import (
     FRICTION_MODELS,
     SEED_MODELS,
     SURFACE_MODELS,
-    BurckhardtExample,
     LuGreDynamic,
     StaticFrictionModel,
     make_friction_model,
     register_friction_model,
     resolve_friction_model,
 )
+from envs.friction.example_user_model import BurckhardtExample
 from envs.friction.lugre import (
     lugre_dynamic_terms,
     pseudo_static_terms,

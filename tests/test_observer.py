@@ -17,7 +17,8 @@ import pytest
 from conftest import VEHICLE, lock_pressure
 from reference import MODEL_IDS, ref_run_observed
 
-from envs.friction import BurckhardtExample, make_friction_model
+from envs.friction import make_friction_model
+from envs.friction.example_user_model import BurckhardtExample
 from envs.simulator import Simulator
 from observer.params import ObserverParams
 

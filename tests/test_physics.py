@@ -11,10 +11,10 @@ from hypothesis import strategies as st
 from envs.friction import (
     SEED_MODELS,
     SURFACE_MODELS,
-    BurckhardtExample,
     StaticFrictionModel,
     make_friction_model,
 )
+from envs.friction.example_user_model import BurckhardtExample
 from envs.friction.lugre import _pseudo_static_curve
 from envs.params import VehicleParams
 from envs.road import RoadProfile

@@ -21,12 +21,12 @@ from envs.friction import (
     MAGIC_FORMULA_PRESETS,
     SURFACE_MODELS,
     Burckhardt,
-    BurckhardtExample,
     MagicFormula,
     make_friction_model,
     surfaces,
 )
 from envs.friction.burckhardt import burckhardt_vr_terms
+from envs.friction.example_user_model import BurckhardtExample
 from envs.friction.magic_formula import magic_formula_vr_terms
 from envs.road import SurfaceProfile
 from envs.simulator import Simulator

@@ -219,15 +219,20 @@ def test_scenario_labels_config_and_errors():
     assert "surface" not in Scenario("n", "parameter_based", 2.5, 20.0).config()
     hydraulic = Scenario("h", "burckhardt", 1.0, 35.0, surface="snow", actuator="hydraulic")
     assert hydraulic.config()["actuator"] == "hydraulic"
-    with pytest.raises(ValueError, match=r"actuator must be one of \['ideal', 'hydraulic'\], "
-                       "got 'pneumatic'"):
+    with pytest.raises(ValueError, match=r"^Scenario 'x': config key 'actuator' must be one "
+                       r"of \['ideal', 'hydraulic'\], got 'pneumatic'$"):
         Scenario("x", "burckhardt", 1.0, 20.0, actuator="pneumatic")
-    with pytest.raises(ValueError, match="surface must be None, a preset of 'burckhardt'"):
+    with pytest.raises(ValueError, match="^Scenario 'x': config key 'surface' must be None, a "
+                       "surface preset of 'burckhardt'"):
         Scenario("x", "burckhardt", 1.0, 20.0, surface="gravel")
-    with pytest.raises(ValueError, match="'parameter_based' \\(\\[\\]\\).*got 'snow'"):
+    with pytest.raises(ValueError, match="^Scenario 'x': config key 'surface' needs a friction "
+                       "model with surface presets.*'parameter_based' has none, got 'snow'$"):
         Scenario("x", "parameter_based", 1.0, 20.0, surface="snow")
-    with pytest.raises(ValueError, match="surface profile must start at distance 0"):
+    with pytest.raises(ValueError, match="^Scenario 'x': config key 'surface': surface profile "
+                       "must start at distance 0"):
         Scenario("x", "burckhardt", 1.0, 20.0, surface=((5.0, "snow"),))
+    with pytest.raises(ValueError, match="^Scenario 'x': config key 'v0' must exceed v_stop"):
+        Scenario("x", "burckhardt", 1.0, 0.2)
 
 
 @pytest.mark.parametrize("name", ["burckhardt_dry_asphalt_to_snow", "magic_formula_wet_v20"])

@@ -14,7 +14,7 @@ from agents import make_sb3_vec_env
 from envs import ENV_ID, MAX_EPISODE_STEPS, readout
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
-from envs.friction import BurckhardtExample
+from envs.friction.example_user_model import BurckhardtExample
 from envs.vector_env import QuarterCarBrakingVectorEnv
 
 SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), omega_noise=0.03,  # many episodes, noisy

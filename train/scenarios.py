@@ -10,9 +10,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from envs.actions import ACTION_MODES
-from envs.actuator import ACTUATORS
-from envs.config import MAX_EPISODE_TIME, default_config
+from envs.config import MAX_EPISODE_TIME, default_config, resolve_config
 from envs.friction import SEED_MODELS, SURFACE_MODELS, make_friction_model, surfaces
 from envs.params import VehicleParams
 from envs.road import RoadProfile, SurfaceProfile
@@ -32,7 +30,8 @@ class Scenario:
     ``envs.actuator.ACTUATORS`` (``"ideal"``, the env's default, or ``"hydraulic"``);
     ``max_time``: the episode's time limit [s] (the env registers
     ``MAX_EPISODE_TIME``); ``action_mode``: the env's (``envs.actions.ACTION_MODES``;
-    ``"valve"`` needs the hydraulic actuator)."""
+    what a mode needs of the actuator: ``envs.actions.MODE_NEEDS``). A scenario is
+    checked as the env config it gives (:meth:`config`, ``envs.config.resolve_config``)."""
 
     name: str
     friction_model: str
@@ -46,38 +45,13 @@ class Scenario:
     action_mode: str = "pressure"
 
     def __post_init__(self) -> None:
-        if self.action_mode not in ACTION_MODES:
-            raise ValueError(f"Scenario {self.name!r}: action_mode must be one of "
-                             f"{list(ACTION_MODES)}, got {self.action_mode!r}")
-        if self.action_mode == "valve" and self.actuator != "hydraulic":
-            raise ValueError(f"Scenario {self.name!r}: action_mode 'valve' needs actuator "
-                             f"'hydraulic', got {self.actuator!r}")
         if not 0 < self.max_time < math.inf:
             raise ValueError(f"Scenario {self.name!r}: max_time must be finite and > 0 s, "
                              f"got {self.max_time!r}")
-        if self.actuator not in ACTUATORS:
-            raise ValueError(
-                f"Scenario {self.name!r}: actuator must be one of {list(ACTUATORS)}, got "
-                f"{self.actuator!r}"
-            )
-        if self.surface is None:
-            return
-        presets = surfaces(self.friction_model)
-        allowed = (f"None, a preset of {self.friction_model!r} ({list(presets)}) or a tuple "
-                   "of (distance_m, preset) pieces")
-        if isinstance(self.surface, str):
-            names = (self.surface,)
-        elif isinstance(self.surface, tuple):
-            try:
-                names = SurfaceProfile(self.surface).names
-            except (TypeError, ValueError) as err:
-                raise ValueError(f"Scenario {self.name!r}: surface: {err}") from None
-        else:
-            raise ValueError(
-                f"Scenario {self.name!r}: surface must be {allowed}, got {self.surface!r}")
-        if not presets or any(n not in presets for n in names):
-            raise ValueError(
-                f"Scenario {self.name!r}: surface must be {allowed}, got {self.surface!r}")
+        try:
+            resolve_config(self.config())
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"Scenario {self.name!r}: {err}") from None
 
     def config(self) -> dict:
         """The env config of this scenario (``surface`` only when set, ``actuator`` and

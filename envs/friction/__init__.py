@@ -1,14 +1,16 @@
-"""Tyre/road friction models (docs/model.md sections 3 and 9), braking-positive."""
+"""Tyre/road friction models (docs/model.md sections 3 and 9), braking-positive.
+
+The worked example of a user model, :mod:`envs.friction.example_user_model`, is not
+exported: import it from its module.
+"""
 
 from .base import FrictionModel, FrictionParams, StaticFrictionModel
 from .burckhardt import BURCKHARDT_PRESETS, Burckhardt, BurckhardtParams
-from .example_user_model import BurckhardtExample, BurckhardtExampleParams
 from .lugre import LuGreDynamic, LuGreDynamicParams, LuGrePseudoStatic, LuGrePseudoStaticParams
 from .magic_formula import MAGIC_FORMULA_PRESETS, MagicFormula, MagicFormulaParams
 from .parameter_based import ParameterBased, ParameterBasedParams
 from .presets import SurfaceFrictionModel
 from .registry import (
-    BUILTIN_MODELS,
     FRICTION_MODELS,
     SEED_MODELS,
     SURFACE_MODELS,
@@ -19,15 +21,12 @@ from .registry import (
 )
 
 __all__ = [
-    "BUILTIN_MODELS",
     "BURCKHARDT_PRESETS",
     "FRICTION_MODELS",
     "MAGIC_FORMULA_PRESETS",
     "SEED_MODELS",
     "SURFACE_MODELS",
     "Burckhardt",
-    "BurckhardtExample",
-    "BurckhardtExampleParams",
     "BurckhardtParams",
     "FrictionModel",
     "FrictionParams",

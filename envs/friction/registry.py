@@ -15,7 +15,6 @@ FRICTION_MODELS: dict[str, type[FrictionModel]] = {
 }
 SEED_MODELS = ("lugre_dynamic", "lugre_pseudo_static", "parameter_based")  # the seed's three
 SURFACE_MODELS = ("burckhardt", "magic_formula")  # the built-ins with surface presets
-BUILTIN_MODELS = SEED_MODELS  # alias of SEED_MODELS
 
 
 def register_friction_model(cls: type[FrictionModel]) -> type[FrictionModel]:
