@@ -8,7 +8,7 @@ An entry holds the keys of :data:`TRAINING_KEYS` (``n_envs``, ``env_kwargs``, ``
 those ``train`` sets itself). A null value of a training key is its default; an unknown
 or ill-typed key, sub-keys included, is a ``ValueError`` in one line naming the file and
 the key (:func:`parse_spec`), before anything starts. :func:`key_table` renders the
-keys (the header of ``ppo.yml`` is its output).
+keys (``ppo.yml``'s header is its output).
 
 :func:`train.train.train` takes from ``spec = load_spec(algo, config)``:
 
@@ -429,8 +429,8 @@ def _describe(key: Key, algos: bool) -> str:
 def key_table(algo: str, sb3: bool = False, width: int = 92) -> str:
     """The keys of ``algo``'s files as text lines, a key and its description each (wrapped
     to ``width``, sub-keys indented): :data:`TRAINING_KEYS`, and with ``sb3`` the SB3
-    arguments (:func:`sb3_keys`). The header of ``ppo.yml`` is ``key_table("ppo")`` with
-    ``"# "`` before each line (tests/test_spec.py)."""
+    arguments (:func:`sb3_keys`). ``ppo.yml``'s header holds ``key_table("ppo", width=88)``
+    with ``"#   "`` before each line (tests/test_spec.py)."""
     _check_algo(algo)
     column = 22
     lines: list[str] = []
