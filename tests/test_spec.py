@@ -297,3 +297,27 @@ def test_zoo_files_sb3_keys_pass_the_spec_and_agree_with_the_project_file(algo):
                               if k not in ("interface", "warm_start")}, env_id
         assert (theirs.sb3, theirs.n_envs, theirs.env_kwargs, theirs.policy) == (
             mine.sb3, mine.n_envs, mine.env_kwargs, mine.policy), env_id
+
+
+# ---------------------------------------------------------------- the interfaces built
+
+@pytest.mark.parametrize("interface, env_kwargs", [
+    ({"kind": "direct"}, {}),
+    ({"kind": "direct", "history": 3}, {"action_mode": "valve", "actuator": "hydraulic"}),
+    ({"kind": "rate", "max_step": 0.05}, {}),
+    ({"kind": "residual", "rate": 0.1}, {}),
+    ({"kind": "residual", "rate": 0.1, "offset": 0.05},
+     {"action_mode": "valve", "actuator": "hydraulic"}),
+])
+def test_every_kind_s_checked_keys_build_its_adapter(interface, env_kwargs):
+    """What the spec passes (the kind's keys, defaults filled) is what the adapter of
+    the kind (agents.adapters.ADAPTERS) is built from."""
+    from agents.adapters import adapter_class
+    from envs.config import resolve_config
+
+    keys = dict(parse_spec("ppo", {"interface": interface, "env_kwargs": env_kwargs}).interface)
+    kind = keys.pop("kind")
+    del keys["scale_observations"], keys["history"]
+    adapter = adapter_class(kind).from_config(keys, resolve_config(env_kwargs))
+    assert adapter.kind == kind
+    assert adapter.action_mode == resolve_config(env_kwargs)["action_mode"]
