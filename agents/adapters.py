@@ -158,9 +158,6 @@ class Adapter:
     def __eq__(self, other) -> bool:
         return type(other) is type(self) and other.to_dict() == self.to_dict()
 
-    def __hash__(self) -> int:
-        return hash((type(self), repr(self.to_dict())))
-
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.to_dict()})"
 

@@ -43,6 +43,10 @@ class ObservationScale:
     def to_dict(self) -> dict:
         return {"center": self.center.tolist(), "scale": self.scale.tolist()}
 
+    def __eq__(self, other) -> bool:
+        return (isinstance(other, ObservationScale) and np.array_equal(self.center, other.center)
+                and np.array_equal(self.scale, other.scale))
+
 
 class ObservationHistory:
     """The last ``history`` observations ``x_t, x_(t-1), ...`` of each of ``n`` rows, shape

@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import VecMonitor
 from agents import make_sb3_vec_env
 from agents.controllers import CONTROLLERS, make_controller
 from envs import ENV_ID
+from envs.config import resolve_config
 from envs.friction import make_friction_model
 from train.evaluate import run_episode
 from train.scenarios import NOISE_OBSERVER, Scenario, ideal_distance, locked_ideal_distance
@@ -55,6 +56,33 @@ def test_slip_tracking_beats_full_pressure_without_locking(model, theta):
     full, _ = run_episode("full_pressure", scenario, seed=0)
     assert tracked["stopping_distance_m"] < full["stopping_distance_m"]
     assert tracked["locked_fraction"] < 0.01 and full["locked_fraction"] > 0.9
+
+
+@pytest.mark.parametrize("name", ["slip_tracking", "full_pressure", "rule_based",
+                                  "peak_seeking"])
+@pytest.mark.parametrize("config", [{}, {"action_mode": "valve", "actuator": "hydraulic"}])
+def test_a_controller_made_from_the_resolved_config_acts_as_one_made_for_the_env(name, config):
+    """Made from ``env.unwrapped.config`` (no env) and told ``episode_start``, a controller
+    gives the actions of one made for the env, to the bit, over a stop."""
+    env = gym.make(ENV_ID, friction_model="lugre_dynamic", theta=1.5, v0=12.0, **config)
+    made_for_env = make_controller(name, env)
+    from_config = make_controller(name, env.unwrapped.config)
+    assert from_config.env is None
+    obs, _ = env.reset(seed=0)
+    start, done, steps = np.ones(1, bool), False, 0
+    while not done:
+        action, _ = made_for_env.predict(obs)
+        np.testing.assert_array_equal(from_config.predict(obs, episode_start=start)[0], action)
+        obs, _, terminated, truncated, _ = env.step(action)
+        start, done, steps = np.zeros(1, bool), terminated or truncated, steps + 1
+    assert steps > 100
+
+
+@pytest.mark.parametrize("name", ["slip_tracking_oracle", "peak_tracking_oracle"])
+def test_an_oracle_refuses_a_config_for_the_env_it_reads(name):
+    with pytest.raises(ValueError, match="reads the true state of the env it is made for: "
+                                         "give it the env, not a config mapping"):
+        make_controller(name, resolve_config({}))
 
 
 @pytest.mark.parametrize("theta", [1.0, 2.5, 4.0])

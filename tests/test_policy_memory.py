@@ -76,8 +76,7 @@ def test_a_policy_told_no_starts_carries_its_memory(name):
     False at every step carries one stop's memory into the next."""
     env = gym.make(ENV_ID, max_episode_steps=MAX_STEPS)
     if name == "peak_seeking":
-        blind = make_controller(name, env)
-        blind._episodes.front = None  # as if made for no env
+        blind = make_controller(name, env.unwrapped.config)  # made for no env
         make = lambda: make_controller(name, env)  # noqa: E731
     else:
         blind = load_pretrained("ppo")

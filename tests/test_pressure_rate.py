@@ -1,19 +1,25 @@
-"""Rate actions (agents.pressure_rate): the map, the VecEnv wrapper, the policy wrapper."""
+"""Rate actions (agents.adapters.RateAdapter): the map, the training VecEnv, the learned
+policy; the inputs' history and scaling (agents.inputs)."""
 
 import numpy as np
 import pytest
 
 from agents import make_sb3_vec_env
-from agents.pressure_rate import (
-    ObservationHistory,
-    ObservationScale,
-    PressureRateVecEnv,
-    RatePolicy,
-    check_max_step,
-    pressure_action,
-)
+from agents.adapters import RateAdapter, pressure_action
+from agents.inputs import Inputs, ObservationHistory, ObservationScale
+from agents.interface_vec_env import InterfaceVecEnv
+from agents.interfaces import AgentInterface
+from agents.policy import LearnedPolicy
 
 SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), friction_model="parameter_based")
+
+
+def rate_interface(max_step: float, scale=None, history: int = 1) -> AgentInterface:
+    return AgentInterface(Inputs(scale, history), RateAdapter(max_step))
+
+
+def rate_env(venv, max_step: float, scale=None, history: int = 1) -> InterfaceVecEnv:
+    return InterfaceVecEnv(venv, rate_interface(max_step, scale, history))
 
 
 def test_pressure_action_moves_the_applied_pressure_by_at_most_max_step():
@@ -29,14 +35,14 @@ def test_pressure_action_moves_the_applied_pressure_by_at_most_max_step():
 
 @pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan"), "0.1", True])
 def test_max_step_is_validated(bad):
-    with pytest.raises(ValueError, match="max_pressure_step must be a number in"):
-        check_max_step(bad)
+    with pytest.raises(ValueError, match=r"rate interface max_step must be a number in "
+                                         r"\(0, 1\], got"):
+        RateAdapter(bad)
 
 
 def test_full_rate_builds_pressure_linearly():
     """u = +1 from rest: the applied pressure after k periods is k * max_step * p_max."""
-    env = PressureRateVecEnv(make_sb3_vec_env(2, seed=0, full_info=True, v0=30.0, theta=1.0),
-                             max_step=0.02)
+    env = rate_env(make_sb3_vec_env(2, seed=0, full_info=True, v0=30.0, theta=1.0), 0.02)
     env.reset()
     for k in range(1, 6):
         _, _, _, infos = env.step(np.ones((2, 1), np.float32))
@@ -47,7 +53,7 @@ def test_wrapper_equals_the_plain_adapter_driven_by_pressure_action():
     n, steps, max_step = 3, 1200, 0.05
     rng = np.random.default_rng(1)
     rates = rng.uniform(-0.5, 1, (steps, n, 1)).astype(np.float32)
-    wrapped = PressureRateVecEnv(make_sb3_vec_env(n, seed=7, **SHORT), max_step)
+    wrapped = rate_env(make_sb3_vec_env(n, seed=7, **SHORT), max_step)
     plain = make_sb3_vec_env(n, seed=7, **SHORT)
     obs_w, obs_p = wrapped.reset(), plain.reset()
     episodes = 0
@@ -63,7 +69,7 @@ def test_wrapper_equals_the_plain_adapter_driven_by_pressure_action():
 
 
 def test_wrapper_needs_a_reset_first():
-    env = PressureRateVecEnv(make_sb3_vec_env(1, seed=0), 0.05)
+    env = rate_env(make_sb3_vec_env(1, seed=0), 0.05)
     with pytest.raises(RuntimeError, match="reset"):
         env.step_async(np.zeros((1, 1)))
 
@@ -75,7 +81,8 @@ class _ConstantModel:
 
 
 def test_rate_policy_returns_pressure_actions_for_one_or_many_observations():
-    policy = RatePolicy(_ConstantModel(), 0.1)
+    policy = LearnedPolicy(_ConstantModel(), rate_interface(0.1))
+    assert policy.action_mode == "pressure" and not policy.has_memory
     obs = np.zeros((2, 5), np.float32)
     obs[:, 4] = [0.2, 0.97]
     actions, _ = policy.predict(obs)
@@ -121,17 +128,16 @@ class _LinearModel:
 
 
 def test_rate_policy_on_the_plain_env_replays_training_on_the_wrapper():
-    """What the network sees through RatePolicy on the plain env (history 3, scaled) is
+    """What the network sees through LearnedPolicy on the plain env (history 3, scaled) is
     what it saw on the training wrapper: both runs give the same trajectory, autoresets
     included, and the wrapper's terminal observation starts with the last frame."""
     n, steps, max_step, history = 2, 900, 0.05, 3
     scale = ObservationScale([0.4, 0.4, 0.4, 0.2, 0.1], [0.2, 0.3, 0.2, 0.05, 0.05])
-    wrapped = PressureRateVecEnv(make_sb3_vec_env(n, seed=5, **SHORT), max_step, scale,
-                                 history)
+    wrapped = rate_env(make_sb3_vec_env(n, seed=5, **SHORT), max_step, scale, history)
     assert wrapped.observation_space.shape == (5 * history,)
     plain = make_sb3_vec_env(n, seed=5, **SHORT)
     model = _LinearModel(5 * history)
-    policy = RatePolicy(model, max_step, scale, history)
+    policy = LearnedPolicy(model, rate_interface(max_step, scale, history))
     obs_w, obs_p = wrapped.reset(), plain.reset()
     starts = np.ones(n, bool)
     ends = 0

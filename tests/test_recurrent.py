@@ -7,11 +7,12 @@ import sys
 import numpy as np
 import pytest
 
+from agents.policy import LearnedPolicy
 from agents.pretrained import as_env_policy, load_sb3_model, sb3_algorithm, sb3_class
-from agents.residual import ResidualPolicy
 from train.evaluate import run_episode
 from train.scenarios import Scenario
-from train.train import load_hyperparams, train
+from train.spec import load_spec
+from train.train import train
 
 pytest.importorskip("sb3_contrib")
 
@@ -19,10 +20,7 @@ TINY = """
 QuarterCarBraking-v0:
   n_envs: 12
   policy: MlpLstmPolicy
-  residual_rate: 0.1
-  residual_offset: 0.05
-  scale_observations: true
-  obs_history: 2
+  interface: {kind: residual, rate: 0.1, offset: 0.05, scale_observations: true, history: 2}
   n_steps: 32
   batch_size: 96
   n_epochs: 2
@@ -69,7 +67,7 @@ def test_a_short_recurrent_run_trains_saves_reloads_and_brakes(recurrent_run):
     assert sb3_algorithm(next((recurrent_run.parent / "checkpoints").glob("*.zip"))) == \
         "RecurrentPPO"
     policy = as_env_policy(model)
-    assert isinstance(policy, ResidualPolicy)
+    assert isinstance(policy, LearnedPolicy) and policy.interface.kind == "residual"
     row, trace = run_episode(str(recurrent_run), SCENARIO, seed=0, policy=policy)
     assert row["terminated"] and np.all(np.diff(trace["v"]) <= 1e-9)
     # the evaluation carries the LSTM's memory: it stops as a rollout that carries it,
@@ -79,8 +77,8 @@ def test_a_short_recurrent_run_trains_saves_reloads_and_brakes(recurrent_run):
 
 
 def test_recurrent_hyperparameters_load_and_a_missing_sb3_contrib_is_said(monkeypatch):
-    params = load_hyperparams("recurrent_ppo")
-    assert params["policy"] == "MlpLstmPolicy" and params["residual_rate"] == 0.1
+    spec = load_spec("recurrent_ppo")
+    assert spec.policy == "MlpLstmPolicy" and spec.interface["rate"] == 0.1
     monkeypatch.setitem(sys.modules, "sb3_contrib", None)  # as if not installed
     with pytest.raises(ValueError, match=r"RecurrentPPO needs sb3-contrib: pip install "
                                          r"\"abs-smo-gym\[recurrent\]\""):

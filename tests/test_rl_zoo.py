@@ -1,6 +1,6 @@
 """rl-baselines3-zoo: ``train/hyperparams/zoo/*.yml`` agree with the project's files and
 train from zoo's command line in a fresh subprocess. zoo/ppo.yml mirrors the rate-action
-setup (experiments/ppo_rate.yml): the default PPO setup's residual actions, like
+setup (ppo_rate.yml): the default PPO setup's residual actions, like
 recurrent_ppo.yml's, have no zoo wrapper."""
 
 import subprocess
@@ -9,20 +9,20 @@ import sys
 import pytest
 import yaml
 
-from train.train import ALGOS, HYPERPARAMS_DIR
+from train.spec import ALGOS, HYPERPARAMS_DIR
 
 ZOO_DIR = HYPERPARAMS_DIR / "zoo"
 # the algorithms with a zoo file: recurrent_ppo.yml's residual actions have no zoo wrapper
 # (the zoo files' is the rate interface's)
 ZOO_ALGOS = tuple(a for a in ALGOS if a != "recurrent_ppo")
 # the project's file each zoo file mirrors
-MIRRORED = {"ppo": HYPERPARAMS_DIR / "experiments" / "ppo_rate.yml"}
+MIRRORED = {"ppo": HYPERPARAMS_DIR / "ppo_rate.yml"}
 # keys of train/hyperparams/*.yml that only python -m train train reads (train.train)
-PROJECT_ONLY = {"max_pressure_step", "scale_observations", "obs_history", "warm_start"}
+PROJECT_ONLY = {"interface", "warm_start"}
 # keys of the zoo files that the project's files express otherwise (or not at all)
 ZOO_ONLY = {"n_timesteps", "vec_env_wrapper", "callback"}
-RATE_WRAPPER = "agents.pressure_rate.PressureRateVecEnv"
-RATE_CALLBACK = "agents.zoo.SaveRateInterface"
+RATE_WRAPPER = "agents.zoo.rate_vec_env"
+RATE_CALLBACK = "agents.zoo.SaveAgentInterface"
 # the zoo's rate interface has no input scaling nor warm start (the zoo files' header)
 LEFT_OUT = {"scale_observations", "warm_start"}
 
@@ -44,13 +44,14 @@ def test_zoo_hyperparameters_agree_with_the_project_files(algo):
         assert {k: v for k, v in theirs.items() if k not in ZOO_ONLY} == shared, env_id
         # zoo reads n_timesteps with int(); YAML reads "3.0e6" as a string
         assert isinstance(theirs["n_timesteps"], int) and theirs["n_timesteps"] > 0
-        if "max_pressure_step" in mine:
-            kwargs = {"max_step": mine["max_pressure_step"], "history": mine.get("obs_history", 1)}
+        interface = mine.get("interface") or {}
+        if interface.get("kind") == "rate":
+            kwargs = {"max_step": interface["max_step"], "history": interface.get("history", 1)}
             assert theirs["vec_env_wrapper"] == [{RATE_WRAPPER: kwargs}], env_id
             assert theirs["callback"] == RATE_CALLBACK, env_id
         else:
             assert "vec_env_wrapper" not in theirs and "callback" not in theirs, env_id
-        for key in LEFT_OUT & set(mine):
+        for key in LEFT_OUT & {*mine, *(k for k, v in interface.items() if v is True)}:
             assert key in header, f"{algo}: the header must say why {key} is left out"
 
 
@@ -90,14 +91,15 @@ def test_rl_zoo_trains_from_the_zoo_file(algo, tmp_path):
     path = _zoo_train(algo, tmp_path)
     model = getattr(sb3, algo.upper()).load(path, device="cpu")
     assert model.num_timesteps >= 256
-    mine = _tables(algo)[0]["QuarterCarBraking-v0"]
-    if "max_pressure_step" in mine:
+    interface = _tables(algo)[0]["QuarterCarBraking-v0"].get("interface") or {}
+    if interface.get("kind") == "rate":
         # the rate interface travels with the model, so the project's evaluation reads it
-        expected = {"max_step": mine["max_pressure_step"], "obs_scale": None,
-                    "history": mine.get("obs_history", 1)}
-        assert model.rate_interface == expected
-        assert model.observation_space.shape == (5 * expected["history"],)
+        history = interface.get("history", 1)
+        expected = {"kind": "rate", "version": 2, "inputs": {"scale": None, "history": history},
+                    "adapter": {"max_step": interface["max_step"]}}
+        assert model.agent_interface == expected
+        assert model.observation_space.shape == (5 * history,)
         best = getattr(sb3, algo.upper()).load(path.parent / "best_model.zip", device="cpu")
-        assert best.rate_interface == expected
+        assert best.agent_interface == expected
     row, _ = run_episode(str(path), Scenario("t", "parameter_based", 1.0, 10.0), seed=0)
     assert row["terminated"] or row["stopping_time_s"] > 0

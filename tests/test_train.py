@@ -6,22 +6,23 @@ import numpy as np
 import pytest
 from stable_baselines3 import PPO
 
-from agents.pressure_rate import RateInterface, RatePolicy
+from agents.adapters import RateAdapter
+from agents.interfaces import saved_interface
+from agents.policy import LearnedPolicy
 from agents.pretrained import as_env_policy
 from envs.friction import surfaces
 from train.__main__ import main
 from train.evaluate import run_episode
 from train.scenarios import Scenario
-from train.train import LinearSchedule, load_hyperparams, schedules, train
+from train.spec import load_spec
+from train.train import train
 
 TINY = """
 QuarterCarBraking-v0:
   n_envs: 20
   policy: MlpPolicy
   env_kwargs: {reward_energy_weight: 1.0}
-  max_pressure_step: 0.05
-  scale_observations: true
-  obs_history: 2
+  interface: {kind: rate, max_step: 0.05, scale_observations: true, history: 2}
   warm_start: {controller: slip_tracking, steps: 50, epochs: 1}
   n_steps: 32
   batch_size: 160
@@ -40,8 +41,8 @@ def tiny_config(tmp_path):
 
 def test_shipped_hyperparameters_load():
     for algo in ("ppo", "sac", "td3"):
-        params = load_hyperparams(algo)
-        assert params["policy"] == "MlpPolicy" and params["n_envs"] >= 20  # a car per group
+        spec = load_spec(algo)
+        assert spec.policy == "MlpPolicy" and spec.n_envs >= 20  # a car per group
 
 
 def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_config):
@@ -55,17 +56,21 @@ def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_c
     model = PPO.load(final, device="cpu")
     assert model.num_timesteps >= 768
     assert model.learning_rate(0.25) == pytest.approx(0.75e-4)  # lin_3.0e-4, saved
-    # the rate interface travels with the model: as_env_policy rebuilds it
-    interface = RateInterface.from_dict(model.rate_interface)
-    assert interface.max_step == 0.05 and interface.history == 2
-    assert interface.obs_scale is not None and model.observation_space.shape == (10,)
-    assert isinstance(as_env_policy(model), RatePolicy)
+    # the agent interface travels with the model: as_env_policy rebuilds it
+    interface = saved_interface(model)
+    assert model.agent_interface["kind"] == "rate" and model.agent_interface["version"] == 2
+    assert interface.adapter == RateAdapter(0.05) and interface.inputs.history == 2
+    assert interface.inputs.scale is not None and model.observation_space.shape == (10,)
+    policy = as_env_policy(model)
+    assert isinstance(policy, LearnedPolicy) and policy.interface == interface
     warm = json.loads((out / "warm_start.json").read_text())
     # the default models: five, four roads each, a car per group
     assert warm["samples"] == 50 * 20 and warm["actor_mse"] < 1.0
     timing = json.loads((out / "timing.json").read_text())
     assert timing["steps"] >= 768 and timing["steps_per_s"] > 0
-    assert json.loads((out / "run.json").read_text())["rate_interface"] == model.rate_interface
+    run = json.loads((out / "run.json").read_text())
+    assert run["agent_interface"] == model.agent_interface
+    assert run["hyperparams"]["learning_rate"] == "lin_3.0e-4"  # as written
     row, _ = run_episode(str(final), Scenario("t", "parameter_based", 1.0, 10.0), seed=0)
     assert row["terminated"] or row["stopping_time_s"] > 0
     # resume from the first checkpoint: the step count continues to the new target
@@ -75,8 +80,20 @@ def test_short_training_run_saves_reloads_evaluates_and_resumes(tmp_path, tiny_c
                     config=tiny_config, resume=first, checkpoint_freq=10**6,
                     eval_freq=10**6)
     assert PPO.load(resumed, device="cpu").num_timesteps >= done_before + 768
-    assert PPO.load(resumed, device="cpu").rate_interface == model.rate_interface
+    assert PPO.load(resumed, device="cpu").agent_interface == model.agent_interface
     assert np.isfinite(PPO.load(resumed, device="cpu").policy.parameters().__next__().sum().item())
+
+
+def test_a_warm_start_the_interface_kind_cannot_give_is_refused_before_anything_runs(
+        tmp_path, capsys):
+    config = tmp_path / "direct.yml"
+    config.write_text(TINY.replace("kind: rate, max_step: 0.05", "kind: direct"))
+    argv = ["train", "--algo", "ppo", "--timesteps", "10", "--config", str(config),
+            "--models", "parameter_based", "--out", str(tmp_path / "x")]
+    assert main(argv) == 2
+    assert ("warm_start controller of interface kind 'direct' must be none: kind 'direct' "
+            "offers no expert, got 'slip_tracking'") in capsys.readouterr().err
+    assert not (tmp_path / "x" / "run.json").exists()
 
 
 @pytest.mark.parametrize("argv, match", [
@@ -145,13 +162,3 @@ def test_bad_held_out_surfaces_give_one_clear_line(tmp_path, capsys, held, match
             "--hold-out-surfaces", *held, "--out", str(tmp_path / "x")]
     assert main(argv) == 2
     assert match in capsys.readouterr().err
-
-
-def test_schedules_decay_linearly_and_a_bad_one_names_itself():
-    params = schedules({"learning_rate": "lin_3.0e-4", "clip_range": 0.2, "n_steps": 8})
-    assert params["learning_rate"] == LinearSchedule(3.0e-4) and params["clip_range"] == 0.2
-    assert params["learning_rate"](1.0) == 3.0e-4 and params["learning_rate"](0.0) == 0.0
-    for bad in ("lin_x", "lin_-1", "exp_0.1", "lin_nan"):
-        with pytest.raises(ValueError, match=rf"learning_rate must be a number or 'lin_X' "
-                                             rf"\(X > 0 decaying linearly to 0\), got '{bad}'"):
-            schedules({"learning_rate": bad})

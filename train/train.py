@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from agents.adapters import ADAPTERS, adapter_class
+from agents.adapters import adapter_class
 from agents.controllers import make_controller
 from agents.inputs import Inputs, ObservationScale
 from agents.interface_vec_env import InterfaceVecEnv
@@ -335,12 +335,8 @@ def train(algo: str, seed: int, timesteps: int, out: Path, config: Path | None =
                      f"groups ({len(models)} friction models x {len(THETA_ROADS)} roads)")
         progress.compile_models(models)
         interface = agent_interface(spec.interface, groups, n_envs, seed, model)
-        warm = spec.warm_start
+        warm = spec.warm_start  # PPO's, with an interface (train.spec)
         if warm is not None:
-            if interface is None or algo != "ppo":
-                experts = [kind for kind, cls in ADAPTERS.items() if cls.experts]
-                raise ValueError(f"warm_start needs --algo ppo and an interface of a kind "
-                                 f"with an expert ({', '.join(experts)})")
             interface.adapter.check_expert(warm["controller"])
         hyperparams = {k: v for k, v in spec.raw.items() if k in spec.sb3 or k == "policy"}
         out.mkdir(parents=True, exist_ok=True)
