@@ -32,8 +32,8 @@ from test_core_reference import (  # noqa: E402
     _surface_profiles,
 )
 
+from envs.config import DEFAULT_CONTROL_DT  # noqa: E402
 from envs.friction import make_friction_model  # noqa: E402
-from envs.simulator import DEFAULT_CONTROL_DT  # noqa: E402
 
 
 def main() -> None:

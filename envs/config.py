@@ -20,8 +20,10 @@ from .friction.base import FrictionModel
 from .friction.registry import FRICTION_MODELS, SURFACE_MODELS, resolve_friction_model, surfaces
 from .observation import OBSERVATION_MODES
 from .road import SurfaceProfile, parse_theta
-from .simulator import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT, DEFAULT_V_STOP
 
+DEFAULT_PHYSICS_DT = 5e-4  # [s] physics sub-step (also the Simulator's default)
+DEFAULT_CONTROL_DT = 5e-3  # [s] control period (also the Simulator's default)
+DEFAULT_V_STOP = 0.5  # [m/s] stopping speed: the car is frozen there
 MAX_EPISODE_TIME = 30.0  # [s] registered time limit: covers a 40 m/s stop at theta = 5
 # The config keys that may differ from car to car of one batch; every other key is shared.
 CAR_KEYS = ("theta", "surface", "v0", "omega_noise", "observer", "v_hat0_offset",

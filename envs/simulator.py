@@ -32,15 +32,13 @@ from observer.kernel import (
 from observer.params import ObserverParams
 
 from . import core
+from .config import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT, DEFAULT_V_STOP
 from .friction.base import KERNEL_USER, N_SURFACE, FrictionModel
 from .friction.presets import SurfaceFrictionModel
 from .friction.registry import SURFACE_MODELS, resolve_friction_model
 from .params import VehicleParams, check_count
 from .readout import SOURCES_STAMP, compile_notice, kernel_name, model_binding
 
-DEFAULT_PHYSICS_DT = 5e-4  # [s] physics sub-step
-DEFAULT_CONTROL_DT = 5e-3  # [s] control period
-DEFAULT_V_STOP = 0.5  # [m/s] stopping speed: the car is frozen there
 DEFAULT_V_FINE = 2.0  # [m/s] below it each sub-step is split in ceil(v_fine/v) parts
 
 _ENTRIES: dict[type, object] = {}

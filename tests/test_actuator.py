@@ -12,7 +12,8 @@ from reference import MODEL_IDS, SURFACE_MODEL_IDS, SURFACES, ref_run
 
 import envs  # noqa: F401  (registers the env)
 from envs.actuator import HYDRAULIC
-from envs.simulator import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT, Simulator
+from envs.config import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT
+from envs.simulator import Simulator
 
 H, T = DEFAULT_PHYSICS_DT, DEFAULT_CONTROL_DT
 

@@ -16,8 +16,9 @@ import pytest
 from conftest import VEHICLE, lock_pressure
 from reference import MODEL_IDS, SURFACE_MODEL_IDS, SURFACES, ref_run
 
+from envs.config import DEFAULT_CONTROL_DT
 from envs.friction import make_friction_model
-from envs.simulator import DEFAULT_CONTROL_DT, Simulator
+from envs.simulator import Simulator
 
 N_PERIODS = 4000  # 20 s: longer than the slowest stop here
 V0 = 40.0

@@ -271,6 +271,36 @@ def test_every_config_error(config, match):
         env.reset(options=config)
 
 
+VALVE_ON_IDEAL = ("config key 'action_mode' 'valve' needs actuator='hydraulic' (the valves' "
+                  "flow is the modulator's build_rate and dump_rate), got actuator='ideal'")
+
+
+@pytest.mark.parametrize("mode, actuator, error", [
+    ("pressure", "ideal", None), ("pressure", "hydraulic", None),
+    ("pressure_rate", "ideal", None), ("pressure_rate", "hydraulic", None),
+    ("valve", "hydraulic", None), ("valve", "ideal", VALVE_ON_IDEAL),
+])
+def test_each_action_mode_on_each_actuator_is_the_one_rule(mode, actuator, error):
+    """``envs.actions.check_action_mode`` (the table ``MODE_NEEDS``) accepts every mode on
+    every actuator but ``valve`` on the ideal modulator, with one line; ``resolve_config``,
+    ``gym.make`` and the native vector env say the same."""
+    from envs.actions import check_action_mode, mode_id
+    from envs.config import resolve_config
+
+    config = {"action_mode": mode, "actuator": actuator}
+    if error is None:
+        assert check_action_mode(config) == mode_id(mode)
+        assert resolve_config(config)["action_mode"] == mode
+        return
+    for make in (lambda: check_action_mode(config), lambda: resolve_config(config),
+                 lambda: gym.make(ENV_ID, **config),
+                 lambda: gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
+                                      **config)):
+        with pytest.raises(ValueError) as err:
+            make()
+        assert str(err.value) == error
+
+
 def test_rgb_array_rendering_headless():
     env = gym.make(ENV_ID, render_mode="rgb_array", theta=1.0)
     env.reset(seed=0)

@@ -8,6 +8,7 @@ from conftest import VEHICLE, lock_pressure, run_profile
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from envs.config import DEFAULT_PHYSICS_DT
 from envs.friction import (
     SEED_MODELS,
     SURFACE_MODELS,
@@ -18,7 +19,7 @@ from envs.friction.example_user_model import BurckhardtExample
 from envs.friction.lugre import _pseudo_static_curve
 from envs.params import VehicleParams
 from envs.road import RoadProfile
-from envs.simulator import DEFAULT_PHYSICS_DT, Simulator
+from envs.simulator import Simulator
 
 
 @pytest.mark.parametrize("vehicle", [VehicleParams(), VehicleParams(sigma_w=0.0)])

@@ -136,6 +136,26 @@ def test_sb3_adapter_reset_options_hold_for_autoresets():
     assert ours.simulator.model.name == "lugre_pseudo_static"
 
 
+def test_sb3_adapter_reset_arguments_are_seed_and_set_options_car_by_car():
+    """``set_reset_arguments`` (what ``MixedBrakingVecEnv`` gives each of its groups) resets
+    like SB3's ``seed`` and ``set_options``; ``is_valve`` is the batch's action check."""
+    n, actions = 3, _staggered_actions(40, 3)
+    ours = make_sb3_vec_env(n, **SHORT)
+    ours.seed(7)
+    ours.set_options({"theta": 2.0})
+    by_car = make_sb3_vec_env(n, **SHORT)
+    by_car.set_reset_arguments([7, 8, 9], [{"theta": 2.0}] * n)
+    np.testing.assert_array_equal(ours.reset(), by_car.reset())
+    for a in actions:
+        np.testing.assert_array_equal(ours.step(a)[0], by_car.step(a)[0])
+    assert by_car.car_configs[2]["theta"] == 2.0
+    with pytest.raises(ValueError, match="set_reset_arguments needs 3 seeds and options, got 2 "
+                       "and 3"):
+        by_car.set_reset_arguments([1, 2], [{}] * n)
+    assert not ours.is_valve
+    assert make_sb3_vec_env(1, action_mode="valve", actuator="hydraulic").is_valve
+
+
 def test_vector_truncation_and_action_errors():
     venv = QuarterCarBrakingVectorEnv(num_envs=2, max_episode_steps=5, v0=30.0)
     venv.reset(seed=0)
