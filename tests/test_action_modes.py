@@ -9,8 +9,8 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import envs  # noqa: F401  (registers the env)
-from agents.controllers import make_controller
 from agents.adapters import pressure_action
+from agents.controllers import make_controller
 from agents.sb3_vec_env import make_sb3_vec_env
 from envs.actions import VALVE_BUILD, VALVE_DUMP, VALVE_HOLD
 
