@@ -2,18 +2,18 @@
 run, and where the wall-clock goes.
 
 Both runs train one PPO setup (``--config``, default ``train/hyperparams/ppo.yml``, the
-shipped policy's: its cars, groups, agent interface, scaling and history) on ``--models`` (default: all five) for the same
-number of steps from the same seed; the only difference is the VecEnv under the agent
-interface: :class:`MixedBrakingVecEnv` (one batch, one compiled call, per friction model
-and step: a model's roads are per-car configs of its batch) or ``DummyVecEnv`` of
-``gymnasium.make`` single envs. Prints environment steps per second, the ratio, and the
-shares of the wall-clock spent in the environment (its reset and step calls, timed by a
-wrapper), in its compiled core alone (the batches' compiled calls; batched only), and in
-the agent interface (the wrapper in front of it: scaling, history, the seeker of
-residual actions); the learner has the rest.
-``--set KEY=VALUE`` overrides hyperparameters (YAML values), to measure learner-side
-settings such as ``n_epochs=5``; the minibatch grows with ``--n-envs`` unless
-``batch_size`` is set.
+shipped policy's: its cars, groups, agent interface, scaling and history) on ``--models``
+(default: all five) for the same number of steps from the same seed; the only difference
+is the VecEnv under the agent interface: :class:`MixedBrakingVecEnv` (one batch, one
+compiled call, per friction model and step: a model's roads are per-car configs of its
+batch) or ``DummyVecEnv`` of ``gymnasium.make`` single envs. Prints environment steps per
+second, the ratio, and the shares of the wall-clock spent in the environment (its reset
+and step calls, timed by a wrapper), in its compiled core alone (the batches' compiled
+calls; batched only), and in the agent interface (the wrapper in front of it: scaling,
+history, the seeker of residual actions); the learner has the rest.
+``--set KEY=VALUE`` overrides hyperparameters (YAML values; ``interface.history=1`` a
+sub-key: :func:`train.spec.override`), to measure learner-side settings such as
+``n_epochs=5``; the minibatch grows with ``--n-envs`` unless ``batch_size`` is set.
 
     python benchmarks/bench_training.py [--rollouts 4] [--n-envs 48 192]
         [--config PATH] [--models NAME ...] [--set KEY=VALUE ...]
@@ -30,15 +30,11 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
 import envs
+from agents.interface_vec_env import InterfaceVecEnv
 from envs.friction import SEED_MODELS, SURFACE_MODELS
 from train.roads import training_groups
-from train.train import (
-    HYPERPARAMS_DIR,
-    load_hyperparams,
-    make_env,
-    policy_of,
-    rate_interface,
-)
+from train.spec import HYPERPARAMS_DIR, load_entry, override, parse_spec
+from train.train import agent_interface, make_env
 
 ALL_MODELS = (*SEED_MODELS, *SURFACE_MODELS)
 
@@ -79,23 +75,22 @@ def dummy_env(groups: list[dict], n_envs: int, seed: int) -> DummyVecEnv:
 
 def run(kind: str, rollouts: int, n_envs: int | None = None, seed: int = 0,
         config=None, models=ALL_MODELS, overrides=None) -> dict:
-    params = {**load_hyperparams("ppo", config), **(overrides or {})}
-    groups = training_groups(models, params.pop("env_kwargs", {}))
-    yaml_envs = params.pop("n_envs")
-    n_envs = yaml_envs if n_envs is None else n_envs
+    source, entry = load_entry("ppo", config)
+    spec = parse_spec("ppo", override(entry, overrides or {}), source)
+    groups = training_groups(models, spec.env_kwargs)
+    n_envs = spec.n_envs if n_envs is None else n_envs
+    params = dict(spec.sb3)  # the warm start, a one-off fit before training, is not run
     if "batch_size" not in (overrides or {}):  # the same minibatch count as the YAML's
-        params["batch_size"] = params["batch_size"] * n_envs // yaml_envs
-    interface = rate_interface(params, groups, n_envs, seed)
-    policy = policy_of(params, interface)
-    params.pop("warm_start", None)  # a one-off fit before training: not throughput
+        params["batch_size"] = params["batch_size"] * n_envs // spec.n_envs
+    interface = agent_interface(spec.interface, groups, n_envs, seed)
     base = make_env(groups, n_envs, seed) if kind == "batched" else dummy_env(groups, n_envs,
                                                                               seed)
     core = [0.0]  # [s] in the batches' compiled calls
     for group in getattr(base, "groups", []):
         group._batch._run = timed_call(group._batch._run, core)
     timed = TimedVecEnv(base)
-    outer = TimedVecEnv(timed if interface is None else interface.wrap(timed))
-    model = PPO(policy, outer, seed=seed, device="cpu", verbose=0, **params)
+    outer = TimedVecEnv(timed if interface is None else InterfaceVecEnv(timed, interface))
+    model = PPO(spec.policy, outer, seed=seed, device="cpu", verbose=0, **params)
     steps = rollouts * params["n_steps"] * outer.num_envs
     model.learn(params["n_steps"] * outer.num_envs)  # warm-up: compilation, allocations
     timed.seconds = outer.seconds = core[0] = 0.0

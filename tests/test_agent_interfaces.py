@@ -82,7 +82,8 @@ def test_a_shipped_policy_acts_as_an_independent_reference_of_its_interface(name
     model = load_sb3_model(POLICIES_DIR / f"{name}.zip")
     obs, starts = _observations()
     policy = load_pretrained(name)
-    got = np.array([policy.predict(o, episode_start=s)[0] for o, s in zip(obs, starts, strict=True)])
+    got = np.array([policy.predict(o, episode_start=s)[0]
+                    for o, s in zip(obs, starts, strict=True)])
     np.testing.assert_array_equal(got, _reference(model, model.rate_interface, obs, starts))
     assert policy.action_mode == pretrained_card(name)["action_mode"] and policy.has_memory
 
