@@ -14,12 +14,12 @@ from agents.policy import LearnedPolicy
 SHORT = dict(v0=(4.0, 9.0), theta=(1.0, 4.0), friction_model="parameter_based")
 
 
-def rate_interface(max_step: float, scale=None, history: int = 1) -> AgentInterface:
+def rate_agent(max_step: float, scale=None, history: int = 1) -> AgentInterface:
     return AgentInterface(Inputs(scale, history), RateAdapter(max_step))
 
 
 def rate_env(venv, max_step: float, scale=None, history: int = 1) -> InterfaceVecEnv:
-    return InterfaceVecEnv(venv, rate_interface(max_step, scale, history))
+    return InterfaceVecEnv(venv, rate_agent(max_step, scale, history))
 
 
 def test_pressure_action_moves_the_applied_pressure_by_at_most_max_step():
@@ -81,7 +81,7 @@ class _ConstantModel:
 
 
 def test_rate_policy_returns_pressure_actions_for_one_or_many_observations():
-    policy = LearnedPolicy(_ConstantModel(), rate_interface(0.1))
+    policy = LearnedPolicy(_ConstantModel(), rate_agent(0.1))
     assert policy.action_mode == "pressure" and not policy.has_memory
     obs = np.zeros((2, 5), np.float32)
     obs[:, 4] = [0.2, 0.97]
@@ -137,7 +137,7 @@ def test_rate_policy_on_the_plain_env_replays_training_on_the_wrapper():
     assert wrapped.observation_space.shape == (5 * history,)
     plain = make_sb3_vec_env(n, seed=5, **SHORT)
     model = _LinearModel(5 * history)
-    policy = LearnedPolicy(model, rate_interface(max_step, scale, history))
+    policy = LearnedPolicy(model, rate_agent(max_step, scale, history))
     obs_w, obs_p = wrapped.reset(), plain.reset()
     starts = np.ones(n, bool)
     ends = 0
