@@ -43,6 +43,8 @@ from . import ALGO_CLASSES
 ALGOS = tuple(ALGO_CLASSES)
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 REQUIRED = "required"  # a Key's default when the key must be given
+# the interface kinds whose keys the table below declares; the keys of a kind registered
+# by a user (agents.adapters.register_adapter) are checked by its adapter's from_config
 INTERFACE_KINDS = ("direct", "rate", "residual")
 SCHEDULED = ("learning_rate", "clip_range")  # SB3 arguments that may be "lin_X"
 # constructor arguments that train.train.train sets itself
@@ -142,10 +144,16 @@ def _controllers() -> tuple[str, ...]:
     return tuple(CONTROLLERS)
 
 
+def _interface_kinds() -> tuple[str, ...]:
+    from agents.adapters import ADAPTERS
+
+    return tuple(ADAPTERS)
+
+
 INTERFACE_KEYS = (
-    Key("kind", "str", "the env's own action (pressure or valve) with the inputs below; "
-        "its rate (agents.pressure_rate); a residual on peak_seeking (agents.residual)",
-        default=REQUIRED, choices=INTERFACE_KINDS),
+    Key("kind", "str", "direct: the env's own action (pressure or valve); rate: its rate; "
+        "residual: a residual on peak_seeking (agents.adapters.ADAPTERS)",
+        default=REQUIRED, choices=_interface_kinds),
     Key("scale_observations", "bool", "scale the input by the slip-tracking baseline's "
         "observation statistics on the training groups (saved)", default=False),
     Key("history", "int", "the network also sees the last history - 1 one-step changes",
@@ -276,8 +284,12 @@ def _mapping_keys(key: Key, value: dict, path: str, fail, kind: str | None = Non
     """The sub-keys of mapping ``value`` checked and their defaults filled (an interface's:
     those of its ``kind``)."""
     out = {}
+    plugin = kind is not None and kind not in INTERFACE_KINDS
     for name in value:
         sub = next((k for k in key.keys if k.name == name), None)
+        if sub is None and plugin:
+            out[name] = value[name]  # a registered kind's own key: its adapter checks it
+            continue
         if sub is None:
             valid = [k.name for k in key.keys if not k.kinds or kind in k.kinds]
             fail(f"{path}.{name}", f"unknown key; valid: {valid}")
@@ -339,7 +351,7 @@ def parse_spec(algo: str, mapping, source: str = "hyperparameters",
         if key.name == "interface":
             kind = value.get("kind")
             if kind is None:
-                fail("interface.kind", f"missing; give one of {list(INTERFACE_KINDS)}")
+                fail("interface.kind", f"missing; give one of {list(_interface_kinds())}")
             key.keys[0].check(kind, lambda message: fail("interface.kind", message))
             value = _mapping_keys(key, value, "interface", fail, kind)
         elif key.keys:

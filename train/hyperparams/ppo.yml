@@ -1,7 +1,7 @@
 # PPO hyperparameters of python -m train train per environment id (laid out like
 # rl-baselines3-zoo's); "default" otherwise. The setup of the shipped policy ppo
 # (agents/policies/ppo.json) and of python -m train demo: residual actions on peak_seeking
-# (agents.residual), where the agent nudges the extremum seeker's slip target by up to
+# (agents.adapters), where the agent nudges the extremum seeker's slip target by up to
 # interface.rate per second, offsets the tracked target by up to interface.offset, and sees
 # the seeker's target and climb besides the observation. The other setups: ppo_valve.yml
 # (the residual on the valves, the shipped ppo_valve's) and ppo_rate.yml (rate actions,
@@ -15,10 +15,9 @@
 #   policy                str, default MlpPolicy: SB3's policy
 #   interface             mapping: what the network sees and how it acts (agents); absent:
 #                         it acts on the env
-#     kind                direct | rate | residual, required: the env's own action
-#                         (pressure or valve) with the inputs below; its rate
-#                         (agents.pressure_rate); a residual on peak_seeking
-#                         (agents.residual)
+#     kind                str, required: direct: the env's own action (pressure or valve);
+#                         rate: its rate; residual: a residual on peak_seeking
+#                         (agents.adapters.ADAPTERS)
 #     scale_observations  bool, default false: scale the input by the slip-tracking
 #                         baseline's observation statistics on the training groups (saved)
 #     history             int >= 1, default 1: the network also sees the last history - 1

@@ -1,4 +1,4 @@
-# PPO on rate actions (agents.pressure_rate): the agent moves the pressure by up to
+# PPO on rate actions (agents.adapters): the agent moves the pressure by up to
 # interface.max_step of p_max per control period, sees scaled observations with their
 # history, and starts from a fit to slip_tracking (train.warm_start). rl_zoo3's
 # zoo/ppo.yml holds the same hyperparameters (tests/test_spec.py). Keys: ppo.yml's

@@ -1,5 +1,5 @@
 # The setup of the shipped policy ppo_valve (agents/policies/ppo_valve.json): PPO with a
-# categorical head on discrete residual actions on peak_seeking's valves (agents.residual):
+# categorical head on discrete residual actions on peak_seeking's valves (agents.adapters):
 # each period the agent lowers (0), keeps (1) or raises (2) the extremum seeker's slip
 # target (a nudge of interface.rate per second and an offset of interface.offset), and
 # the seeker's pressure reaches the dump/hold/build valves of the hydraulic modulator

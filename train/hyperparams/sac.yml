@@ -1,5 +1,5 @@
 # SAC hyperparameters of python -m train train per environment id (laid out like
-# rl-baselines3-zoo's); "default" otherwise: rate actions (agents.pressure_rate), as
+# rl-baselines3-zoo's); "default" otherwise: rate actions (agents.adapters), as
 # ppo_rate.yml's. Keys: ppo.yml's header (but warm_start, PPO only). rl_zoo3 reads
 # zoo/sac.yml instead.
 QuarterCarBraking-v0:
