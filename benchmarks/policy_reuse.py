@@ -6,8 +6,9 @@ of a stop that follows a stop on another road, in a plain Gymnasium loop (no
 
 Columns: ``reused`` (the policy made for the env, which learns of its resets:
 agents.episodes), ``fresh`` (a new instance for the stop) and ``carried`` (the same
-policy made for no env and told no starts: what a plain loop gave when a policy's
-memory outlived its stop). Distances in metres, the locked share of the stop's periods
+policy made for no env, from the env's config, and told no starts: what a plain loop gave
+when a policy's memory outlived its stop; not for the oracles, which read the env's true
+state and so are always made for it). Distances in metres, the locked share of the stop's periods
 in brackets where not 0.
 """
 
@@ -65,14 +66,16 @@ def main() -> None:
             stop(env, reused, BEFORE)
             after = stop(env, reused, options)
             fresh = stop(env, make(env), options)
-            blind = make(env) if controller else load_pretrained(name.split()[-1])
-            if controller:
-                blind._episodes.front = None  # made for no env
-            stop(env, blind, BEFORE, told_none=True)
-            carried = stop(env, blind, options, told_none=True)
+            if controller and CONTROLLERS[name.split(",")[0]].reads_truth:
+                carried = None
+            else:
+                blind = (make_controller(name.split(",")[0], env.unwrapped.config)
+                         if controller else load_pretrained(name.split()[-1]))
+                stop(env, blind, BEFORE, told_none=True)
+                carried = stop(env, blind, options, told_none=True)
             same = "same to the bit" if after == fresh else "DIFFERENT"
             print(f"| {name} | {case} | {cell(after)} | {cell(fresh)} ({same}) | "
-                  f"{cell(carried)} |", flush=True)
+                  f"{'-' if carried is None else cell(carried)} |", flush=True)
 
 
 if __name__ == "__main__":
