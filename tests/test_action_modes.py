@@ -12,7 +12,7 @@ import envs  # noqa: F401  (registers the env)
 from agents.adapters import pressure_action
 from agents.controllers import make_controller
 from agents.sb3_vec_env import make_sb3_vec_env
-from envs.actions import VALVE_BUILD, VALVE_DUMP, VALVE_HOLD
+from envs.actions import VALVE_BUILD, VALVE_DUMP, VALVE_HOLD, valve_steps
 
 ENV_ID = "QuarterCarBraking-v0"
 MODES = {
@@ -129,18 +129,45 @@ def test_valve_mode_rejects_what_is_not_a_valve_action(action):
         env.step(action)
 
 
-def test_valve_mode_accepts_integers_of_every_kind():
-    env = gym.make(ENV_ID, **MODES["valve"])
+# The accepted forms of one valve action k (envs.actions.action_value).
+VALVE_FORMS = {
+    "int": int,
+    "np.int64": np.int64,
+    "np.uint8": np.uint8,
+    "0-d array": np.array,
+    "(1,) array": lambda k: np.array([k]),
+    "float": float,
+    "(1,) float32 array": lambda k: np.array([k], dtype=np.float32),
+}
+# No dead time, no lag: the applied pressure follows the valves within the period.
+INSTANT_VALVES = {**MODES["valve"], "actuator_delay": 0.0, "actuator_tau": 0.0}
+
+
+@pytest.mark.parametrize("form", list(VALVE_FORMS))
+def test_each_accepted_valve_action_does_what_it_names(form):
+    """Each valve action in each accepted form, at p_max = 200 psi: build raises the
+    applied pressure by a period's build (75 psi) or to p_max, hold keeps it, dump lowers
+    it by a period's dump (150 psi) or to 0."""
+    env = gym.make(ENV_ID, friction_model="parameter_based", theta=1.0, v0=30.0, p_max=200.0,
+                   **INSTANT_VALVES)
     env.reset(seed=0)
-    for action in (2, np.int64(1), np.array(0), np.array([2]), 1.0):
-        env.step(action)
+    assert valve_steps(env.unwrapped.config) == (75.0, 150.0)
+    plan = [VALVE_BUILD, VALVE_HOLD, VALVE_BUILD, VALVE_BUILD, VALVE_HOLD, VALVE_DUMP,
+            VALVE_HOLD, VALVE_DUMP, VALVE_DUMP]
+    got = [env.step(VALVE_FORMS[form](a))[4]["pressure"] for a in plan]
+    # +75, hold, +75, to p_max, hold, -150, hold, to 0, stays at 0
+    np.testing.assert_allclose(got, [75, 75, 150, 200, 200, 50, 50, 0, 0], atol=1e-9)
 
 
 def test_vector_valve_actions_are_checked_per_sub_env():
+    """Each sub-env's valve acts on its own car (dump, hold, build from 75 psi); a bad
+    entry is named by its sub-env."""
     vec = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
-                       **MODES["valve"])
+                       **INSTANT_VALVES)
     vec.reset(seed=0)
-    vec.step(np.array([0, 1, 2]))
+    np.testing.assert_allclose(vec.step(np.full(3, VALVE_BUILD))[4]["pressure"], [75] * 3)
+    pressure = vec.step(np.array([VALVE_DUMP, VALVE_HOLD, VALVE_BUILD]))[4]["pressure"]
+    np.testing.assert_allclose(pressure, [0, 75, 150], atol=1e-9)
     with pytest.raises(ValueError, match=r"sub-envs \[1\] got \[5.0\]"):
         vec.step(np.array([0, 5, 2]))
 
