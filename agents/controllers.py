@@ -11,7 +11,7 @@ for its resolved config mapping (:func:`envs.config.resolve_config`: a controlle
 an agent interface, :mod:`agents.adapters`, has no env). A controller that needs the truth
 (the oracles) reads it from the environment it was made with, never from the observation.
 
-Observation entries (``envs.readout.OBSERVATION_NAMES``): 0 wheel speed ``r*omega/v_scale``,
+Observation entries (``envs.observation.OBSERVATION_NAMES``): 0 wheel speed ``r*omega/v_scale``,
 1 ``mu_hat``, 2 ``v_hat/v_scale``, 3 ``slip_hat``, 4 applied pressure ``/p_max``.
 """
 

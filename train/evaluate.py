@@ -38,6 +38,7 @@ import numpy as np
 import envs
 from agents.controllers import CONTROLLERS, make_controller
 from agents.pretrained import as_env_policy, load_pretrained, load_sb3_model, pretrained_names
+from envs.actions import MODE_NEEDS
 from envs.render import Mp4Writer, frame_skip
 
 from . import check_torch_threads, progress
@@ -344,11 +345,13 @@ def _plot_ratios(path: Path, summary: list[dict]) -> None:
 
 
 def in_action_mode(scenarios: list[Scenario], action_mode: str) -> list[Scenario]:
-    """``scenarios`` with the env's ``action_mode`` (``envs.actions.ACTION_MODES``);
-    ``"valve"`` puts every scenario on the hydraulic modulator, which valves need."""
+    """``scenarios`` with the env's ``action_mode`` (``envs.actions.ACTION_MODES``) and
+    what that mode needs of them (``envs.actions.MODE_NEEDS``: the valves put every
+    scenario on the hydraulic modulator)."""
+    needs = {key: value for key, value, _ in MODE_NEEDS.get(action_mode, ())}
+
     def moved(s: Scenario) -> Scenario:
-        actuator = "hydraulic" if action_mode == "valve" else s.actuator
-        return dataclasses.replace(s, action_mode=action_mode, actuator=actuator)
+        return dataclasses.replace(s, action_mode=action_mode, **needs)
 
     return [moved(s) for s in scenarios]
 

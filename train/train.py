@@ -57,8 +57,7 @@ from agents.interfaces import AgentInterface, saved_interface
 from agents.mixed_vec_env import MixedBrakingVecEnv
 from agents.pretrained import sb3_algorithm, sb3_class
 from agents.sb3_vec_env import BrakingVecEnv
-from envs.batch import CAR_KEYS
-from envs.config import resolve_config
+from envs.config import CAR_KEYS, resolve_config
 from envs.friction import FRICTION_MODELS, SEED_MODELS, SURFACE_MODELS
 
 from . import ALGO_CLASSES, check_torch_threads, progress
@@ -96,7 +95,7 @@ def make_env(groups: list[dict], n_envs: int, seed: int,
     """One VecEnv of ``n_envs`` cars split over ``groups`` (at least one car each), seen
     and driven through ``interface`` (:class:`agents.interface_vec_env.InterfaceVecEnv`)
     when one is given.
-    The groups that differ only in the per-car keys (``envs.batch.CAR_KEYS``: roads,
+    The groups that differ only in the per-car keys (``envs.config.CAR_KEYS``: roads,
     surfaces, speeds, noise) share one batch, a compiled call per period for all of them
     (:func:`merge_groups`); car ``i`` is seeded ``seed + i``."""
     per = max(n_envs // len(groups), 1)
