@@ -68,10 +68,13 @@ def test_readme_names_every_friction_model_and_surface_preset():
             assert f"`{preset}`" in README, (name, preset)
 
 
-def test_ci_runs_the_readme_test_command():
+def test_ci_runs_the_readme_test_commands_and_no_other():
+    """The install line's pip step, then exactly the README's test lines, in order."""
     ci = (ROOT / ".ci" / "run").read_text()
     block = README.split("```bash", 1)[1].split("```", 1)[0].strip().splitlines()
-    install, test = block[0], block[1]
-    assert test.strip() in ci
+    install, tests = block[0], block[1:]
+    assert tests and all(line.startswith("python -m pytest") for line in tests)
+    assert [line for line in ci.splitlines() if "pytest" in line and not line.startswith("#")] \
+        == tests
     pip_step = install.split("&&")[0].replace("pip install", "python -m pip install --quiet")
     assert pip_step.strip() in ci

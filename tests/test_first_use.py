@@ -1,44 +1,30 @@
 """What a first run shows: time-stamped phase messages, a training bar that counts the
-steps that really run, and the ``python -m envs`` table's columns."""
+steps that really run, and the ``python -m envs`` table's columns (the demo's phases:
+tests/test_readme.py, on its documented run)."""
 
 import json
 import re
 import time
 from types import SimpleNamespace
 
+from conftest import bar_counts, stamped_messages
 from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
 from envs import demo as envs_demo
 from train import progress
-from train.__main__ import main
 from train.train import steps_to_run, train
 
 TINY = """
 QuarterCarBraking-v0:
   n_envs: 12
   policy: MlpPolicy
-  max_pressure_step: 0.05
-  scale_observations: true
+  interface: {kind: rate, max_step: 0.05, scale_observations: true}
   warm_start: {controller: slip_tracking, steps: 50, epochs: 1}
   n_steps: 32
   batch_size: 96
   n_epochs: 1
   policy_kwargs: {net_arch: [16, 16]}
 """
-STAMP = re.compile(r"^\[ *(\d+\.\d) s\] (.*)$")
-
-
-def _messages(err: str) -> list[tuple[float, str]]:
-    """The time-stamped lines of captured stderr (tqdm's refreshes split on ``\\r``)."""
-    lines = re.split(r"[\r\n]+", err)
-    return [(float(m[1]), m[2]) for m in map(STAMP.match, lines) if m]
-
-
-def _bar_counts(err: str, desc: str) -> list[tuple[int, int]]:
-    """``(n, total)`` of every refresh of the tqdm bar named ``desc``."""
-    pattern = re.compile(rf"^{re.escape(desc)}: .*?\| *(\d+)/(\d+) ")
-    return [(int(m[1]), int(m[2])) for m in map(pattern.match, re.split(r"[\r\n]+", err))
-            if m]
 
 
 def test_rounding_to_whole_collections():
@@ -59,10 +45,10 @@ def test_training_bar_counts_the_steps_that_run_and_phases_are_stamped(tmp_path,
     err = capsys.readouterr().err
     ran = json.loads((tmp_path / "run" / "timing.json").read_text())["steps"]
     assert ran == 768  # 500 rounded up to two rollouts of 32 periods of 12 cars
-    counts = _bar_counts(err, "PPO")
+    counts = bar_counts(err, "PPO")
     assert counts and all(total == ran and n <= total for n, total in counts)
     assert counts[-1] == (ran, ran)
-    messages = _messages(err)
+    messages = stamped_messages(err)
     times = [t for t, _ in messages]
     assert times == sorted(times)
     text = "\n".join(m for _, m in messages)
@@ -71,19 +57,6 @@ def test_training_bar_counts_the_steps_that_run_and_phases_are_stamped(tmp_path,
                   "training PPO for 768 steps (500 asked, rounded up to whole collections "
                   "of 384: 32 periods of 12 cars)"):
         assert phase in text, phase
-
-
-def test_demo_phases_share_one_clock_with_evaluation(tmp_path, capsys):
-    assert main(["demo", "--pretrained", "--suite", "quick", "--out", str(tmp_path)]) == 0
-    captured = capsys.readouterr()
-    assert "| friction_model |" in captured.out and not _messages(captured.out)
-    text = [m for _, m in _messages(captured.err)]
-    assert text[0].startswith("demo: evaluating pretrained:ppo, pretrained:ppo_valve, "
-                              "slip_tracking, peak_seeking")
-    assert any(m.startswith("evaluating 6 policies on the 3 scenarios") for m in text)
-    assert any(m.startswith("plotting 4 figures") for m in text)
-    assert text[-1].startswith("demo: done")
-    assert _bar_counts(captured.err, "evaluate quick")[-1] == (18, 18)
 
 
 def test_a_command_inside_another_keeps_its_clock():

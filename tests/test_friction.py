@@ -299,6 +299,9 @@ def test_burckhardt_user_model_example():
 
 
 def test_register_a_user_model():
+    """Registered by name, then taken out again: the other tests (and the README's list
+    of models, tests/test_docs.py) see the built-ins only, in whatever order they run."""
+
     @register_friction_model
     class Linear(StaticFrictionModel):
         name = "test_linear"
@@ -308,11 +311,14 @@ def test_register_a_user_model():
         def curve(slip, v, theta, p):
             return p[0] * slip / theta
 
-    assert make_friction_model("test_linear").mu_steady(0.5, 10.0, 2.0) == pytest.approx(
-        1.2801 * 0.25
-    )
-    with pytest.raises(ValueError, match="already taken"):
-        register_friction_model(type("Other", (Linear,), {}))
+    try:
+        assert make_friction_model("test_linear").mu_steady(0.5, 10.0, 2.0) == pytest.approx(
+            1.2801 * 0.25
+        )
+        with pytest.raises(ValueError, match="already taken"):
+            register_friction_model(type("Other", (Linear,), {}))
+    finally:
+        del FRICTION_MODELS["test_linear"]
 
 
 def test_peak_within_a_slip_limit():

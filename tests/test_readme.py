@@ -12,6 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+from conftest import bar_counts, stamped_messages
 
 ROOT = Path(__file__).resolve().parents[1]
 # The user's documentation: the README and the docs pages, every command and code block.
@@ -20,14 +21,18 @@ DOCS = "\n".join(path.read_text() for path in DOC_FILES)
 PACKAGES = ("observer", "envs", "agents", "train")
 
 # Every ``python -m`` command of the documentation (whitespace normalised) and the short form
-# the suite runs. The short forms run in two lanes at once (the machine's two cores), each
-# lane in its order, all in one scratch folder: later commands of a lane read what earlier
-# ones of it wrote (runs/ppo_s0, logs/), and no command reads what the other lane writes.
-# Paths into the repository (the zoo's hyperparameter file) are made absolute.
+# the suite runs. ``python -m envs --compile`` runs first, alone: it fills the numba cache
+# that the test session and every later command use (each built-in model's kernel compiled
+# once). The other short forms then run in two lanes at once (the machine's two cores; the
+# lanes take about the same CPU time), each lane in its order, all in one scratch folder:
+# later commands of a lane read what earlier ones of it wrote (runs/ppo_s0, logs/), and no
+# command reads what the other lane writes. Paths into the repository (the zoo's
+# hyperparameter file) are made absolute.
+COMPILE = {"python -m envs --compile": "python -m envs --compile"}
+DEMO_PRETRAINED = "python -m train demo --pretrained --suite quick --out runs/demo_pretrained"
 LANES = (
     {
         "python -m envs": "python -m envs --v0 20",
-        "python -m envs --compile": "python -m envs --compile",
         "python -m train paper --out DIR": "python -m train paper --out paper --quick",
         "python -m train evaluate --policy slip_tracking slip_tracking_oracle peak_seeking "
         "peak_tracking_oracle rule_based full_pressure --suite standard --out runs/eval":
@@ -50,6 +55,11 @@ LANES = (
         "python -m train study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study":
             "python -m train study --runs runs/ppo_s0 runs/ppo_heldout_pb --suite quick "
             "--out runs/study",
+        "python -m train train --algo ppo --config train/hyperparams/ppo_rate.yml --seed 0 "
+        "--timesteps 1500000 --out runs/ppo_rate_s0":
+            "python -m train train --algo ppo --config "
+            f"{ROOT / 'train/hyperparams/ppo_rate.yml'} --models parameter_based --seed 0 "
+            "--timesteps 2000 --out runs/ppo_rate_s0",
     },
     {
         "python -m rl_zoo3.train --algo ppo --env QuarterCarBraking-v0 --gym-packages envs "
@@ -80,17 +90,11 @@ LANES = (
         "slip_tracking peak_seeking --suite standard --action-mode valve --out runs/eval_valve":
             "python -m train evaluate --policy runs/ppo_valve_s0/final_model.zip rule_based "
             "--suite quick --action-mode valve --out runs/eval_valve --no-plots",
-        "python -m train train --algo ppo --config train/hyperparams/ppo_rate.yml --seed 0 "
-        "--timesteps 1500000 --out runs/ppo_rate_s0":
-            "python -m train train --algo ppo --config "
-            f"{ROOT / 'train/hyperparams/ppo_rate.yml'} --models parameter_based --seed 0 "
-            "--timesteps 2000 --out runs/ppo_rate_s0",
         "python -m train train --algo recurrent_ppo --seed 0 --timesteps 1500000 "
         "--out runs/recurrent_ppo":
             "python -m train train --algo recurrent_ppo --models parameter_based --seed 0 "
             "--timesteps 1000 --out runs/recurrent_ppo",
-        "python -m train demo --pretrained":
-            "python -m train demo --pretrained --suite quick --out runs/demo_pretrained",
+        "python -m train demo --pretrained": DEMO_PRETRAINED,
         "python -m train demo":
             "python -m train demo --timesteps 2000 --suite quick --out runs/demo",
     },
@@ -105,7 +109,7 @@ NOT_RUN = {
     # sweep, its retried crash and its resume; a slow test): a minute or two, not twice
     "python -m train sweep --config train/sweeps/smoke.yml --out runs/sweep_smoke": None,
 }
-SHORT_FORMS = {**NOT_RUN, **LANES[0], **LANES[1]}
+SHORT_FORMS = {**NOT_RUN, **COMPILE, **LANES[0], **LANES[1]}
 
 
 def documented_commands(text: str) -> list[str]:
@@ -137,6 +141,54 @@ def test_every_documented_command_has_a_short_form():
     """A command added to (or dropped from) the README or a docs page must be added to
     (or dropped from) SHORT_FORMS, so that no documented command goes unrun."""
     assert set(documented_commands(DOCS)) == set(SHORT_FORMS)
+
+
+def run_lane(lane: dict, cwd: Path) -> dict[str, subprocess.CompletedProcess]:
+    """Run a lane's short forms in order, each in its own interpreter; each one's process."""
+    return {short: run_fresh(command_line(short), cwd, 600) for short in lane.values()}
+
+
+@pytest.fixture(scope="module")
+def documented_runs(tmp_path_factory) -> tuple[Path, dict[str, subprocess.CompletedProcess]]:
+    """The short form of every documented command, each in its own interpreter, in one
+    scratch folder: the compile first, then the two lanes at once, each in the order of
+    its dependencies. The folder and each short form's finished process."""
+    folder = tmp_path_factory.mktemp("documented")
+    runs = run_lane(COMPILE, folder)
+    with ThreadPoolExecutor(len(LANES)) as pool:
+        for lane_runs in pool.map(run_lane, LANES, [folder] * len(LANES)):
+            runs.update(lane_runs)
+    return folder, runs
+
+
+def test_every_documented_command_runs_in_a_fresh_interpreter(documented_runs):
+    """Every short form exits 0 and writes the files the documentation points at."""
+    folder, runs = documented_runs
+    failures = [f"{short!r} (for {documented!r}): {runs[short].stderr[-2000:]}"
+                for documented, short in {**COMPILE, **LANES[0], **LANES[1]}.items()
+                if runs[short].returncode != 0]
+    assert not failures, "\n".join(failures)
+    assert (folder / "runs" / "ppo_s0" / "final_model.zip").is_file()
+    assert (folder / "runs" / "study" / "seeds.md").is_file()
+    assert (folder / "runs" / "demo" / "evaluation" / "summary.md").is_file()
+    assert (folder / "runs" / "eval_surfaces" / "observer.csv").is_file()
+    assert (folder / "runs" / "eval_valve" / "summary.md").is_file()
+    assert (folder / "paper" / "convergence.md").is_file()
+
+
+def test_the_demo_s_phases_share_one_clock_with_its_evaluation(documented_runs):
+    """The pretrained demo's run above: the table on stdout, time-stamped phases on
+    stderr from its first line to its last, the evaluation's bar counting its stops."""
+    done = documented_runs[1][DEMO_PRETRAINED]
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "| friction_model |" in done.stdout and not stamped_messages(done.stdout)
+    text = [m for _, m in stamped_messages(done.stderr)]
+    assert text[0].startswith("demo: evaluating pretrained:ppo, pretrained:ppo_valve, "
+                              "slip_tracking, peak_seeking")
+    assert any(m.startswith("evaluating 6 policies on the 3 scenarios") for m in text)
+    assert any(m.startswith("plotting 4 figures") for m in text)
+    assert text[-1].startswith("demo: done")
+    assert bar_counts(done.stderr, "evaluate quick")[-1] == (18, 18)
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -185,27 +237,3 @@ def test_one_version_everywhere(tmp_path):
     changelog = re.search(r"^## (\S+)", (ROOT / "CHANGELOG.md").read_text(), re.M).group(1)
     citation = re.search(r"^version: (\S+)", (ROOT / "CITATION.cff").read_text(), re.M).group(1)
     assert changelog == citation == version
-
-
-def run_lane(lane: dict, cwd: Path) -> list[str]:
-    """Run a lane's short forms in order, each in its own interpreter; their failures."""
-    failures = []
-    for documented, short in lane.items():
-        done = run_fresh(command_line(short), cwd, 600)
-        if done.returncode != 0:
-            failures.append(f"{short!r} (for {documented!r}): {done.stderr[-2000:]}")
-    return failures
-
-
-def test_every_documented_command_runs_in_a_fresh_interpreter(tmp_path):
-    """The short form of every documented command, each in its own interpreter, in one
-    scratch folder: the two lanes at once, each in the order of its dependencies."""
-    with ThreadPoolExecutor(len(LANES)) as pool:
-        failures = sum(pool.map(run_lane, LANES, [tmp_path] * len(LANES)), [])
-    assert not failures, "\n".join(failures)
-    assert (tmp_path / "runs" / "ppo_s0" / "final_model.zip").is_file()
-    assert (tmp_path / "runs" / "study" / "seeds.md").is_file()
-    assert (tmp_path / "runs" / "demo" / "evaluation" / "summary.md").is_file()
-    assert (tmp_path / "runs" / "eval_surfaces" / "observer.csv").is_file()
-    assert (tmp_path / "runs" / "eval_valve" / "summary.md").is_file()
-    assert (tmp_path / "paper" / "convergence.md").is_file()
