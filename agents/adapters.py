@@ -61,7 +61,7 @@ from envs.actions import (
     valve_steps,
 )
 from envs.config import resolve_config
-from envs.readout import OBS_PRESSURE
+from envs.control_period import OBS_PRESSURE
 
 from .controllers import CONTROLLERS, PeakSeeking, PeakTrackingOracle, make_controller
 

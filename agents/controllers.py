@@ -24,7 +24,7 @@ import numpy as np
 from envs.actions import VALVE_BUILD, VALVE_DUMP, VALVE_HOLD, action_for_pressure
 from envs.friction import SurfaceFrictionModel
 from envs.params import VehicleParams
-from envs.readout import OBS_MU_HAT, OBS_PRESSURE, OBS_SLIP_HAT, OBS_WHEEL
+from envs.control_period import OBS_MU_HAT, OBS_PRESSURE, OBS_SLIP_HAT, OBS_WHEEL
 
 from .episodes import EpisodeStarts
 

@@ -32,7 +32,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import envs  # noqa: F401  (registers the env)
 from agents import make_sb3_vec_env
 from envs.actions import VALVE_BUILD, VALVE_HOLD
-from envs.readout import OBS_PRESSURE
+from envs.control_period import OBS_PRESSURE
 
 CONFIG = dict(theta=(1.0, 4.0), v0=(25.0, 40.0))
 ACTION = -0.6  # moderate braking: long episodes, few resets

@@ -14,14 +14,14 @@ import numpy as np
 
 from observer.kernel import N_OBS
 
-from . import core, readout
+from . import control_period, core
 from .actions import MODE_VALVE, check_valves, mode_id
 from .actuator import ACTUATOR_KEYS
 from .config import CAR_KEYS
 from .friction.base import N_SURFACE
 from .friction.presets import SurfaceFrictionModel
 from .observation import OBSERVATION_MODES
-from .readout import INFO_KEYS, N_INFO, REWARD_TERMS
+from .control_period import INFO_KEYS, N_INFO, REWARD_TERMS
 from .road import RoadProfile, SurfaceProfile, piece_table
 from .simulator import Simulator
 
@@ -149,7 +149,7 @@ def load_actions(actions, out: np.ndarray, valve: bool) -> np.ndarray:
     np.copyto(out, a.reshape(n, 1), casting="same_kind")
     if valve:
         check_valves(out)
-    elif not readout.all_finite(out):
+    elif not control_period.all_finite(out):
         bad = np.flatnonzero(~np.isfinite(out[:, 0]))
         raise ValueError(
             f"actions must be finite numbers; sub-envs {bad[:8].tolist()} got "
@@ -180,7 +180,7 @@ class BrakingBatch:
     is car 0's, whose keys outside ``CAR_KEYS`` are every car's, ``car_configs`` each
     car's.
 
-    Every control period is one compiled call (:func:`envs.readout.episode_entry`) that
+    Every control period is one compiled call (:func:`envs.control_period.episode_entry`) that
     also fills ``info_values[N_INFO, n]`` and ``observation_values[n, 5]``, from which the
     read-outs below are built. The call runs the cars in contiguous groups of one observer
     and noise level each. With ``num_threads > 1`` it splits them further into that many
@@ -197,9 +197,9 @@ class BrakingBatch:
         self.d_ref = np.ones(n)  # [m] v0^2/(2g): scale of the distance reward
         self.info_values = np.zeros((N_INFO, n))
         self.observation_values = np.zeros((n, 5), dtype=np.float32)
-        self.reward = self.info_values[readout.I_REWARD]  # views, shape (n,)
+        self.reward = self.info_values[control_period.I_REWARD]  # views, shape (n,)
         self.reward_terms = {
-            k: self.info_values[readout.I_TERMS + j] for j, k in enumerate(REWARD_TERMS)
+            k: self.info_values[control_period.I_TERMS + j] for j, k in enumerate(REWARD_TERMS)
         }
         self._actions = np.zeros((n, 1))  # filled by load_actions and step_one
         self._cmd = np.zeros(n)
@@ -220,7 +220,7 @@ class BrakingBatch:
         self._step, self._call = self._entry(), None
 
     def _entry(self):
-        return readout.episode_entry(type(self.sim.model), threaded=self._threaded)
+        return control_period.episode_entry(type(self.sim.model), threaded=self._threaded)
 
     # -- configuration -----------------------------------------------------------
     def reconfigure(self, config) -> None:
@@ -244,7 +244,7 @@ class BrakingBatch:
         self._physics_groups(configs)
         if rebuild:
             self._step = self._entry()
-        self._rc = readout.episode_constants(config, self.sim.vehicle.r)
+        self._rc = control_period.episode_constants(config, self.sim.vehicle.r)
         self._call = None  # the arguments' types may change: _run finds the overload again
         self.car_configs = configs
         self.config = config
@@ -314,7 +314,7 @@ class BrakingBatch:
             sim.surface_params[i] = road.surfaces[0]
         self.v0[i] = v0
         self.d_ref[i] = v0 * v0 / (2.0 * sim.vehicle.g)
-        readout.read_reset(
+        control_period.read_reset(
             sim.plant, sim.obs, sim.theta, self._rc, self.info_values,
             self.observation_values, i,
         )
@@ -348,13 +348,13 @@ class BrakingBatch:
         self._actions[0, 0] = action
         self._run(self._actions, noise)
         values = self.info_values[:, 0].tolist()  # one read of the car's column
-        terminated = values[readout.I_V] <= sim.v_stop
-        return self.observation_values[0].copy(), values[readout.I_REWARD], terminated, (
+        terminated = values[control_period.I_V] <= sim.v_stop
+        return self.observation_values[0].copy(), values[control_period.I_REWARD], terminated, (
             _info_dict(values)
         )
 
     def _args(self, actions: np.ndarray, noise: np.ndarray) -> tuple:
-        """The arguments of the compiled period call (:func:`readout.episode_entry`)."""
+        """The arguments of the compiled period call (:func:`control_period.episode_entry`)."""
         sim = self.sim
         return (
             sim.model_vector, sim.vehicle_vector, self._oc, sim.plant, sim.obs, self._cmd,
@@ -364,15 +364,15 @@ class BrakingBatch:
         )
 
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
-        """One compiled call (:func:`readout.episode_entry`). After the first, it goes to
-        the compiled overload directly (:func:`readout.compiled_overload`): the batch owns
+        """One compiled call (:func:`control_period.episode_entry`). After the first, it goes to
+        the compiled overload directly (:func:`control_period.compiled_overload`): the batch owns
         every argument (C-contiguous arrays, and tuples of them, for ``actions`` and
         ``noise`` too), and their types change only where :meth:`_adopt` rebuilds them,
         which finds the overload again."""
         args = self._args(actions, noise)
         if self._call is None:
             self._step(*args)
-            self._call = readout.compiled_overload(self._step, args)
+            self._call = control_period.compiled_overload(self._step, args)
         else:
             self._call(*args)
 
@@ -400,6 +400,6 @@ class BrakingBatch:
         ``reward_terms`` as a dict of such arrays."""
         values = self.info_values.copy()  # one copy; the arrays are rows of it
         info = dict(zip(INFO_KEYS, values, strict=False))
-        info["locked"] = values[readout.I_LOCKED] > 0.5
-        info["reward_terms"] = dict(zip(REWARD_TERMS, values[readout.I_TERMS :], strict=False))
+        info["locked"] = values[control_period.I_LOCKED] > 0.5
+        info["reward_terms"] = dict(zip(REWARD_TERMS, values[control_period.I_TERMS :], strict=False))
         return info

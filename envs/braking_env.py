@@ -10,7 +10,7 @@ from gymnasium import spaces
 from .actions import action_space, action_value
 from .batch import BrakingBatch, EpisodeReadout
 from .config import default_config, episode_config, resolve_config
-from .readout import OBS_HIGH, OBS_LOW
+from .control_period import OBS_HIGH, OBS_LOW
 from .render import HUMAN_FPS, Renderer, display_backend, frame_skip, render_metadata
 
 

@@ -51,7 +51,7 @@ sub-step waits on.
 What compiles, per model: the friction terms, the plant terms and the ROS2 step
 (functions of their own that LLVM inlines where they are called: ``forceinline``), the
 regular pass, the low-speed pass, the scalar ROS2 step and the general sub-step, and the
-entry that calls :func:`advance` (``envs.readout.episode_entry``), which inlines the
+entry that calls :func:`advance` (``envs.control_period.episode_entry``), which inlines the
 rest of the core (numba's ``inline="always"``). The helpers that do not depend on the
 model (road record, modulator, solve, the state's copies, the observer) are compiled
 once for every model. Numba types a function inlined with ``inline="always"`` again at

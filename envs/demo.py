@@ -10,7 +10,7 @@ until the peak falls below 0.6 as the car slows), and "full" (the env's ``p_max`
 psi: the wheel locks). Prints stopping distance, stopping time and peak slip.
 
 ``--compile`` compiles every built-in model's kernel into numba's disk cache and exits,
-so that no env compiles on its first use later (:func:`envs.readout.compile_ahead`).
+so that no env compiles on its first use later (:func:`envs.control_period.compile_ahead`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import time
 from .config import default_config
 from .friction import SEED_MODELS, SURFACE_MODELS, surfaces
 from .params import VehicleParams
-from .readout import compile_ahead
+from .control_period import compile_ahead
 from .simulator import Simulator
 
 # Every built-in model with the road it brakes on: its surface preset, or None (theta).

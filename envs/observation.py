@@ -1,6 +1,6 @@
 """The observation modes (config key ``observation``): the names of the five entries an
 agent sees, by mode. The slots, bounds and read-out of the observation are in
-:mod:`envs.readout` (``OBS_WHEEL`` ... ``OBS_PRESSURE``, ``OBS_LOW``, ``OBS_HIGH``,
+:mod:`envs.control_period` (``OBS_WHEEL`` ... ``OBS_PRESSURE``, ``OBS_LOW``, ``OBS_HIGH``,
 ``read_state``).
 """
 

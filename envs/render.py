@@ -39,7 +39,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from .readout import (
+from .control_period import (
     I_DISTANCE,
     I_LOCKED,
     I_MU,

@@ -37,7 +37,7 @@ from .friction.base import KERNEL_USER, N_SURFACE, FrictionModel
 from .friction.presets import SurfaceFrictionModel
 from .friction.registry import SURFACE_MODELS, resolve_friction_model
 from .params import VehicleParams, check_count
-from .readout import SOURCES_STAMP, compile_notice, kernel_name, model_binding
+from .control_period import SOURCES_STAMP, compile_notice, kernel_name, model_binding
 
 DEFAULT_V_FINE = 2.0  # [m/s] below it each sub-step is split in ceil(v_fine/v) parts
 

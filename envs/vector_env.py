@@ -10,12 +10,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import readout
+from . import control_period
 from .actions import action_space
 from .batch import BrakingBatch, EpisodeReadout
 from .config import check_cars, configs_of_cars, default_config, episode_config, resolve_config
 from .params import check_count, check_num_threads
-from .readout import OBS_HIGH, OBS_LOW
+from .control_period import OBS_HIGH, OBS_LOW
 from .render import CarFrames, Renderer, render_metadata
 
 _NO_CARS = np.zeros(0, dtype=np.int64)
@@ -31,9 +31,9 @@ def next_step_flags(info, v_stop, max_steps, elapsed, autoreset, rewards, termin
     for i in range(elapsed.size):
         restarted = autoreset[i]
         elapsed[i] = 0 if restarted else elapsed[i] + 1
-        te = not restarted and info[readout.I_V, i] <= v_stop
+        te = not restarted and info[control_period.I_V, i] <= v_stop
         tr = not restarted and max_steps > 0 and elapsed[i] >= max_steps
-        rewards[i] = 0.0 if restarted else info[readout.I_REWARD, i]
+        rewards[i] = 0.0 if restarted else info[control_period.I_REWARD, i]
         terminated[i] = te
         truncated[i] = tr
         autoreset[i] = te or tr

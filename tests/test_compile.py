@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import envs  # noqa: F401  (registers the env)
-from envs import readout
+from envs import control_period
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
 from envs.friction import FRICTION_MODELS
-from envs.readout import compile_notice, kernel_name
+from envs.control_period import compile_notice, kernel_name
 from envs.simulator import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,7 +70,7 @@ def test_kernel_names():
     ],
 )
 def test_a_batch_calls_the_entry_compiled_ahead(overrides):
-    """The types of a batch's arguments are ``readout.ENTRY_TYPES``: its first period
+    """The types of a batch's arguments are ``control_period.ENTRY_TYPES``: its first period
     compiles nothing more (one signature), whatever the config."""
     config = resolve_config(overrides)
     batch = BrakingBatch(config, 3)
@@ -79,7 +79,7 @@ def test_a_batch_calls_the_entry_compiled_ahead(overrides):
     actions = np.ones((3, 1)) if config["action_mode"] == "valve" else np.zeros((3, 1))
     batch.step(batch.load_actions(actions))
     batch.step(batch.load_actions(actions))
-    assert batch._step.signatures == [readout.ENTRY_TYPES]
+    assert batch._step.signatures == [control_period.ENTRY_TYPES]
 
 
 def test_the_front_ends_share_the_one_entry():
@@ -89,11 +89,11 @@ def test_the_front_ends_share_the_one_entry():
     vec = gym.make_vec("QuarterCarBraking-v0", num_envs=2, cars=[{}, {"omega_noise": 0.03}])
     vec.reset(seed=0)
     vec.step(np.zeros((2, 1), dtype=np.float32))
-    entry = readout.episode_entry(FRICTION_MODELS["lugre_pseudo_static"])
+    entry = control_period.episode_entry(FRICTION_MODELS["lugre_pseudo_static"])
     assert env.unwrapped._batch._step is entry and vec.unwrapped._batch._step is entry
-    assert entry.signatures == [readout.ENTRY_TYPES]
-    readout.compile_ahead(["lugre_pseudo_static"])  # compiled already: nothing to do
-    assert entry.signatures == [readout.ENTRY_TYPES]
+    assert entry.signatures == [control_period.ENTRY_TYPES]
+    control_period.compile_ahead(["lugre_pseudo_static"])  # compiled already: nothing to do
+    assert entry.signatures == [control_period.ENTRY_TYPES]
 
 
 def test_the_simulator_says_nothing_once_its_entry_has_run(capsys):

@@ -78,7 +78,7 @@ def test_a_module_imports_only_its_own_layer_and_the_ones_below(module):
 
 def test_the_config_does_not_import_the_episode_layer_or_the_compiled_period():
     imported = _imports("envs/config.py")
-    assert "envs/readout.py" not in imported and "envs/batch.py" not in imported
+    assert "envs/control_period.py" not in imported and "envs/batch.py" not in imported
     assert "envs/observation.py" in imported  # the observation modes it validates
 
 

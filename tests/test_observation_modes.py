@@ -6,7 +6,7 @@ import pytest
 
 from agents import make_controller, make_sb3_vec_env
 from envs import ENV_ID
-from envs.readout import OBS_MU_HAT, OBS_SLIP_HAT, OBS_V_HAT
+from envs.control_period import OBS_MU_HAT, OBS_SLIP_HAT, OBS_V_HAT
 
 CONFIG = dict(friction_model="parameter_based", theta=1.0, v0=20.0, omega_noise=0.03)
 

@@ -11,7 +11,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 from agents import make_sb3_vec_env
-from envs import ENV_ID, MAX_EPISODE_STEPS, readout
+from envs import ENV_ID, MAX_EPISODE_STEPS, control_period
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
 from envs.friction.example_user_model import BurckhardtExample
@@ -293,7 +293,7 @@ def test_any_grouping_of_the_cars_gives_the_same_bits():
             batch.step(batch.load_actions(a))
             values.append(batch.info_values.copy())
         runs.append(np.array(values))
-    assert np.all(runs[0][-1, readout.I_V] < runs[0][0, readout.I_V])
+    assert np.all(runs[0][-1, control_period.I_V] < runs[0][0, control_period.I_V])
     for other in runs[1:]:
         np.testing.assert_array_equal(runs[0], other)
     alone = BrakingBatch(config, 1)

@@ -69,8 +69,8 @@ def bar_over(items, desc: str, unit: str) -> tqdm:
 
 def compile_models(models) -> None:
     """Compile, or load from numba's disk cache, the control-period kernel of each friction
-    model (by name) before the work starts (:func:`envs.readout.compile_ahead`); the
+    model (by name) before the work starts (:func:`envs.control_period.compile_ahead`); the
     library says on stderr which kernel it compiles, and nothing when it loads them."""
-    from envs.readout import compile_ahead
+    from envs.control_period import compile_ahead
 
     compile_ahead(models)

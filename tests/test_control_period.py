@@ -1,11 +1,11 @@
-"""The compiled read-outs of a period (envs.readout) against the same formulas in numpy,
+"""The compiled read-outs of a period (envs.control_period) against the same formulas in numpy,
 from the simulator's state before and after each period."""
 
 import numpy as np
 
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
-from envs.readout import OBS_HIGH, OBS_LOW, REWARD_TERMS
+from envs.control_period import OBS_HIGH, OBS_LOW, REWARD_TERMS
 
 
 def test_reward_observation_and_info_match_numpy_formulas():
@@ -71,7 +71,7 @@ def _stepped(batch, periods, seed):
 
 def test_direct_overload_call_equals_the_dispatcher_and_follows_a_rebuild():
     """After its first period a batch calls the compiled overload directly
-    (envs.readout.compiled_overload); a physics change rebuilds the simulator and the
+    (envs.control_period.compiled_overload); a physics change rebuilds the simulator and the
     batch finds the overload of the new arguments again."""
     noisy = resolve_config({"omega_noise": 0.03, "theta": (1.0, 3.0)})
     batch = BrakingBatch(noisy, 4)
