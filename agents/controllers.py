@@ -22,9 +22,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from envs.actions import VALVE_BUILD, VALVE_DUMP, VALVE_HOLD, action_for_pressure
+from envs.control_period import OBS_MU_HAT, OBS_PRESSURE, OBS_SLIP_HAT, OBS_WHEEL
 from envs.friction import SurfaceFrictionModel
 from envs.params import VehicleParams
-from envs.control_period import OBS_MU_HAT, OBS_PRESSURE, OBS_SLIP_HAT, OBS_WHEEL
 
 from .episodes import EpisodeStarts
 

@@ -24,8 +24,8 @@ from envs import MAX_EPISODE_STEPS
 from envs.actions import action_space
 from envs.batch import BrakingBatch, EpisodeReadout
 from envs.config import check_cars, configs_of_cars, episode_config, resolve_config
-from envs.params import check_count, check_num_threads
 from envs.control_period import I_V, OBS_HIGH, OBS_LOW
+from envs.params import check_count, check_num_threads
 from envs.render import Renderer, render_metadata
 
 

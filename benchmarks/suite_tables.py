@@ -6,8 +6,9 @@ record to check that a refactoring leaves every evaluated stop the same.
     python benchmarks/suite_tables.py --check FILE --from DIR [DIR ...]
                                                        # compare evaluate folders instead
 
-It runs ``python -m train evaluate`` (a fresh interpreter per run) on both suites for the
-six controllers and ``pretrained:ppo`` in the pressure mode, and for ``peak_seeking``,
+It runs ``python -m train evaluate`` (a fresh interpreter per run, two at a time) on
+both suites for the six controllers and ``pretrained:ppo`` in the pressure mode, and for
+``peak_seeking``,
 ``slip_tracking``, ``rule_based`` and ``pretrained:ppo_valve`` in the valve mode, and
 keeps, per suite, mode, policy and scenario, the stopping distance, its ratio to the ABS
 ideal, the locked fraction and the observer's RMSEs as ``repr`` of the floats. The values
@@ -25,6 +26,7 @@ import platform
 import subprocess
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,19 +63,26 @@ def read_results(folder: Path, table: dict, mode: str) -> None:
                 c: row[c] for c in COLUMNS}
 
 
-def evaluate_all() -> dict:
-    """Run every entry of ``RUNS`` and return the table."""
+def evaluate_all(lanes: int = 2) -> dict:
+    """Run every entry of ``RUNS``, ``lanes`` evaluations at a time, and return the
+    table."""
     table: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for (suite, mode), policies in RUNS.items():
+        def run(entry):
+            (suite, mode), policies = entry
             out = Path(tmp) / f"{suite}_{mode}"
             cmd = [sys.executable, "-m", "train", "evaluate", "--policy", *policies,
                    "--suite", suite, "--out", str(out), "--no-plots"]
             if mode != "pressure":
                 cmd += ["--action-mode", mode]
             print(f"{suite} / {mode}: {len(policies)} policies", file=sys.stderr)
-            subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
-            read_results(out, table, mode)
+            subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+            return out, mode
+
+        with ThreadPoolExecutor(lanes) as pool:
+            for out, mode in pool.map(run, RUNS.items()):
+                read_results(out, table, mode)
     return table
 
 

@@ -18,10 +18,10 @@ from . import control_period, core
 from .actions import MODE_VALVE, check_valves, mode_id
 from .actuator import ACTUATOR_KEYS
 from .config import CAR_KEYS
+from .control_period import INFO_KEYS, N_INFO, REWARD_TERMS
 from .friction.base import N_SURFACE
 from .friction.presets import SurfaceFrictionModel
 from .observation import OBSERVATION_MODES
-from .control_period import INFO_KEYS, N_INFO, REWARD_TERMS
 from .road import RoadProfile, SurfaceProfile, piece_table
 from .simulator import Simulator
 
@@ -401,5 +401,6 @@ class BrakingBatch:
         values = self.info_values.copy()  # one copy; the arrays are rows of it
         info = dict(zip(INFO_KEYS, values, strict=False))
         info["locked"] = values[control_period.I_LOCKED] > 0.5
-        info["reward_terms"] = dict(zip(REWARD_TERMS, values[control_period.I_TERMS :], strict=False))
+        terms = values[control_period.I_TERMS :]
+        info["reward_terms"] = dict(zip(REWARD_TERMS, terms, strict=False))
         return info

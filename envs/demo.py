@@ -19,9 +19,9 @@ import argparse
 import time
 
 from .config import default_config
+from .control_period import compile_ahead
 from .friction import SEED_MODELS, SURFACE_MODELS, surfaces
 from .params import VehicleParams
-from .control_period import compile_ahead
 from .simulator import Simulator
 
 # Every built-in model with the road it brakes on: its surface preset, or None (theta).

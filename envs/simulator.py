@@ -33,11 +33,11 @@ from observer.params import ObserverParams
 
 from . import core
 from .config import DEFAULT_CONTROL_DT, DEFAULT_PHYSICS_DT, DEFAULT_V_STOP
+from .control_period import SOURCES_STAMP, compile_notice, kernel_name, model_binding
 from .friction.base import KERNEL_USER, N_SURFACE, FrictionModel
 from .friction.presets import SurfaceFrictionModel
 from .friction.registry import SURFACE_MODELS, resolve_friction_model
 from .params import VehicleParams, check_count
-from .control_period import SOURCES_STAMP, compile_notice, kernel_name, model_binding
 
 DEFAULT_V_FINE = 2.0  # [m/s] below it each sub-step is split in ceil(v_fine/v) parts
 

@@ -14,8 +14,8 @@ from . import control_period
 from .actions import action_space
 from .batch import BrakingBatch, EpisodeReadout
 from .config import check_cars, configs_of_cars, default_config, episode_config, resolve_config
-from .params import check_count, check_num_threads
 from .control_period import OBS_HIGH, OBS_LOW
+from .params import check_count, check_num_threads
 from .render import CarFrames, Renderer, render_metadata
 
 _NO_CARS = np.zeros(0, dtype=np.int64)

@@ -16,8 +16,8 @@ import envs  # noqa: F401  (registers the env)
 from envs import control_period
 from envs.batch import BrakingBatch
 from envs.config import resolve_config
-from envs.friction import FRICTION_MODELS
 from envs.control_period import compile_notice, kernel_name
+from envs.friction import FRICTION_MODELS
 from envs.simulator import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,9 +7,9 @@ from agents.controllers import CONTROLLERS
 from envs.actions import ACTION_MODES
 from envs.braking_env import QuarterCarBrakingEnv
 from envs.config import default_config
+from envs.control_period import INFO_KEYS, REWARD_TERMS
 from envs.friction import FRICTION_MODELS, surfaces
 from envs.observation import OBSERVATION_NAMES
-from envs.control_period import INFO_KEYS, REWARD_TERMS
 from train.scenarios import SUITES
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -99,12 +99,8 @@ def test_labels_tell_shipped_and_saved_models_apart():
         "shipped_ppo", "a/best_model", "b/best_model"]
 
 
-def test_demo_runs_on_the_shipped_policy(tmp_path, capsys):
+def test_demo_refuses_a_run_of_no_steps(tmp_path):
+    """(The pretrained demo's own run and its table: tests/test_readme.py.)"""
     from train.__main__ import main
 
-    assert main(["demo", "--pretrained", "--suite", "quick", "--out", str(tmp_path)]) == 0
-    out = capsys.readouterr().out
-    assert ("| friction_model | full_pressure | peak_seeking | rule_based | shipped_ppo | "
-            "shipped_ppo_valve | slip_tracking |") in out
-    assert (tmp_path / "evaluation" / "distance_ratio.png").exists()
     assert main(["demo", "--timesteps", "0", "--out", str(tmp_path / "x")]) == 2

@@ -177,11 +177,16 @@ def test_every_documented_command_runs_in_a_fresh_interpreter(documented_runs):
 
 
 def test_the_demo_s_phases_share_one_clock_with_its_evaluation(documented_runs):
-    """The pretrained demo's run above: the table on stdout, time-stamped phases on
-    stderr from its first line to its last, the evaluation's bar counting its stops."""
-    done = documented_runs[1][DEMO_PRETRAINED]
+    """The pretrained demo's run above: the table of the shipped policies and the
+    baselines on stdout, its figure written, time-stamped phases on stderr from its first
+    line to its last, the evaluation's bar counting its stops."""
+    folder, runs = documented_runs
+    done = runs[DEMO_PRETRAINED]
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "| friction_model |" in done.stdout and not stamped_messages(done.stdout)
+    assert ("| friction_model | full_pressure | peak_seeking | rule_based | shipped_ppo | "
+            "shipped_ppo_valve | slip_tracking |") in done.stdout
+    assert not stamped_messages(done.stdout)
+    assert (folder / "runs" / "demo_pretrained" / "evaluation" / "distance_ratio.png").exists()
     text = [m for _, m in stamped_messages(done.stderr)]
     assert text[0].startswith("demo: evaluating pretrained:ppo, pretrained:ppo_valve, "
                               "slip_tracking, peak_seeking")
