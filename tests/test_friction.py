@@ -335,3 +335,19 @@ def test_peak_within_a_slip_limit():
     for bad in (0.0, 1.5, math.nan):
         with pytest.raises(ValueError, match="max_slip"):
             model.peak(20.0, 1.0, max_slip=bad)
+
+
+@pytest.mark.parametrize("name, surface", [
+    ("lugre_dynamic", None), ("lugre_pseudo_static", None), ("parameter_based", None),
+    ("burckhardt", "dry_cobblestone"), ("burckhardt", "ice"), ("magic_formula", "wet"),
+    ("magic_formula", "ice"),
+])
+@pytest.mark.parametrize("max_slip", [1.0, 0.3])
+def test_peaks_are_the_peak_at_every_speed_to_the_bit(name, surface, max_slip):
+    model = make_friction_model(name, **({} if surface is None else {"surface": surface}))
+    v = np.linspace(0.5, 45.0, 23)
+    slip, mu = model.peaks(v, 2.5, max_slip)
+    expected = np.array([model.peak(x, 2.5, max_slip) for x in v]).T
+    np.testing.assert_array_equal(slip, expected[0])
+    np.testing.assert_array_equal(mu, expected[1])
+    assert np.all(slip <= max_slip) and np.all(mu > 0)

@@ -186,13 +186,12 @@ def _mu_star_grid(model_name: str, surface: str | None, theta: float, v0: float,
     model = make_friction_model(model_name, **({} if surface is None else {"surface": surface}))
     if max_slip == 1.0:
         v = np.linspace(v_stop, v0, _V_GRID)
-        slip, mu = np.array([model.peak(x, theta) for x in v]).T
+        slip, mu = model.peaks(v, theta)
         return v, slip, mu
     v, slip, mu = _mu_star_grid(model_name, surface, theta, v0, v_stop, 1.0)
     beyond = np.flatnonzero(slip > max_slip)
     slip, mu = slip.copy(), mu.copy()
-    for i in beyond:
-        slip[i], mu[i] = model.peak(v[i], theta, max_slip)
+    slip[beyond], mu[beyond] = model.peaks(v[beyond], theta, max_slip)
     return v, slip, mu
 
 

@@ -233,6 +233,43 @@ class FrictionModel(ABC):
         return float(best[1]), float(best[0])
 
 
+    def peaks(self, v, theta: float, max_slip: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`peak` at every speed of the 1-d array ``v`` [m/s], as arrays ``(slip,
+        mu)``: the same grid and golden section run for all speeds at once (the same
+        arithmetic, element by element, so the same bits as :meth:`peak` at each)."""
+        v = np.asarray(v, dtype=np.float64).reshape(-1)
+        for x in v:
+            check_peak_arguments(x, theta, max_slip)
+        theta, max_slip = float(theta), float(max_slip)
+        grid = np.linspace(0.0, max_slip, _PEAK_GRID)
+        mu = self.mu_steady(grid[None, :], v[:, None], theta)
+        i = np.argmax(mu, axis=1)
+        mu_i, grid_i = mu[np.arange(v.size), i], grid[i]
+        lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, _PEAK_GRID - 1)]
+        ratio = (math.sqrt(5.0) - 1.0) / 2.0
+        a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+        fa, fb = self.mu_steady(a, v, theta), self.mu_steady(b, v, theta)
+        active = np.flatnonzero((hi - lo > 1e-10) & (i < _PEAK_GRID - 1))
+        while active.size:
+            left = fa[active] > fb[active]
+            k, m = active[left], active[~left]
+            hi[k], b[k], fb[k] = b[k], a[k], fa[k]
+            a[k] = hi[k] - ratio * (hi[k] - lo[k])
+            lo[m], a[m], fa[m] = a[m], b[m], fb[m]
+            b[m] = lo[m] + ratio * (hi[m] - lo[m])
+            point = np.where(left, a[active], b[active])
+            value = self.mu_steady(point, v[active], theta)
+            fa[k], fb[m] = value[left], value[~left]
+            active = active[hi[active] - lo[active] > 1e-10]
+        s = 0.5 * (lo + hi)
+        mu_s = self.mu_steady(s, v, theta)
+        refined = (mu_s > mu_i) | ((mu_s == mu_i) & (s > grid_i))
+        slip = np.where(refined, s, grid_i)
+        best = np.where(refined, mu_s, mu_i)
+        end = i == _PEAK_GRID - 1
+        return np.where(end, max_slip, slip), np.where(end, mu_i, best)
+
+
 def _rebuild(cls, params):
     model = cls.__new__(cls)
     model.params = params

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 import numba as nb
+import numpy as np
 
 from ..vecmath import vexp, vexpm1
 from .base import (
@@ -137,3 +138,11 @@ class Burckhardt(SurfaceFrictionModel):
         s_star = math.log(p.c1 * p.c2 / p.c3) / p.c2 if p.c3 > 0 else math.inf
         s = min(s_star, max_slip)
         return s, float(self.mu_steady(s, v, theta))
+
+    def peaks(self, v, theta: float, max_slip: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`peak` at every speed of the 1-d array ``v`` [m/s], as arrays."""
+        v = np.asarray(v, dtype=np.float64).reshape(-1)
+        s = self.peak(float(v[0]), theta, max_slip)[0] if v.size else 0.0
+        for x in v:
+            check_peak_arguments(x, theta, max_slip)
+        return np.full(v.size, s), self.mu_steady(np.full(v.size, s), v, float(theta))
