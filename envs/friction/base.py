@@ -117,9 +117,11 @@ def check_speed(v) -> np.ndarray:
     return arr
 
 
-def check_peak_arguments(v, theta, max_slip) -> tuple[float, float, float]:
-    """``(v, theta, max_slip)`` of :meth:`FrictionModel.peak` as floats, validated."""
-    v = float(check_speed(v))
+def check_peak_arguments(v, theta, max_slip) -> tuple:
+    """``(v, theta, max_slip)`` of :meth:`FrictionModel.peak` (``v`` a float) or
+    :meth:`FrictionModel.peaks` (``v`` a 1-d float array), validated."""
+    speed = check_speed(v)
+    v = float(speed) if speed.ndim == 0 else speed.astype(np.float64)
     theta = float(check_theta(theta))
     max_slip = float(_as_float_array("max_slip", max_slip))
     if not 0.0 < max_slip <= 1.0:
@@ -206,41 +208,19 @@ class FrictionModel(ABC):
 
     def peak(self, v: float, theta: float, max_slip: float = 1.0) -> tuple[float, float]:
         """``(slip, mu)`` of the maximum of the steady-state curve over slip in
-        ``[0, max_slip]`` at speed ``v`` [m/s] and road ``theta``: a 2001-point grid
-        refined by golden section to 1e-10 in slip. ``max_slip`` in (0, 1] (1: the whole
-        curve; an ABS's ``lock_slip``: the best it may use without locking)."""
+        ``[0, max_slip]`` at speed ``v`` [m/s] and road ``theta``: :meth:`peaks` at the
+        one speed. ``max_slip`` in (0, 1] (1: the whole curve; an ABS's ``lock_slip``:
+        the best it may use without locking)."""
         v, theta, max_slip = check_peak_arguments(v, theta, max_slip)
-        grid = np.linspace(0.0, max_slip, _PEAK_GRID)
-        mu = self.mu_steady(grid, v, theta)
-        i = int(np.argmax(mu))
-        if i == _PEAK_GRID - 1:
-            return max_slip, float(mu[i])
-        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, _PEAK_GRID - 1)]
-        ratio = (math.sqrt(5.0) - 1.0) / 2.0
-        a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-        fa, fb = self.mu_steady(a, v, theta), self.mu_steady(b, v, theta)
-        while hi - lo > 1e-10:
-            if fa > fb:
-                hi, b, fb = b, a, fa
-                a = hi - ratio * (hi - lo)
-                fa = self.mu_steady(a, v, theta)
-            else:
-                lo, a, fa = a, b, fb
-                b = lo + ratio * (hi - lo)
-                fb = self.mu_steady(b, v, theta)
-        s = 0.5 * (lo + hi)
-        best = max((float(mu[i]), grid[i]), (self.mu_steady(s, v, theta), s))
-        return float(best[1]), float(best[0])
-
+        slip, mu = self.peaks(np.array([v]), theta, max_slip)
+        return float(slip[0]), float(mu[0])
 
     def peaks(self, v, theta: float, max_slip: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`peak` at every speed of the 1-d array ``v`` [m/s], as arrays ``(slip,
-        mu)``: the same grid and golden section run for all speeds at once (the same
-        arithmetic, element by element, so the same bits as :meth:`peak` at each)."""
-        v = np.asarray(v, dtype=np.float64).reshape(-1)
-        for x in v:
-            check_peak_arguments(x, theta, max_slip)
-        theta, max_slip = float(theta), float(max_slip)
+        """:meth:`peak` at every speed of ``v`` [m/s] (flattened), as arrays ``(slip,
+        mu)``: a 2001-point grid refined by golden section to 1e-10 in slip, run for all
+        speeds at once (element by element the same arithmetic, so a speed's peak does
+        not depend on the others)."""
+        v, theta, max_slip = check_peak_arguments(np.reshape(v, -1), theta, max_slip)
         grid = np.linspace(0.0, max_slip, _PEAK_GRID)
         mu = self.mu_steady(grid[None, :], v[:, None], theta)
         i = np.argmax(mu, axis=1)

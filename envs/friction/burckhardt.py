@@ -128,21 +128,13 @@ class Burckhardt(SurfaceFrictionModel):
     def _compile(cls):
         return cached_cfuncs(_burckhardt_steady, _burckhardt_force)
 
-    def peak(self, v: float, theta: float, max_slip: float = 1.0) -> tuple[float, float]:
-        """``(slip, mu)`` of the maximum over slip in ``[0, max_slip]``: at ``s* =
-        ln(c1*c2/c3)/c2`` (where ``dmu/ds = 0``), or at ``max_slip`` when ``s*`` lies
-        beyond it, as for ice (``c3 = 0``: the curve rises monotonically, no interior
-        peak)."""
-        v, theta, max_slip = check_peak_arguments(v, theta, max_slip)
+    def peaks(self, v, theta: float, max_slip: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """``(slip, mu)`` of the maximum over slip in ``[0, max_slip]`` at every speed of
+        ``v``: at ``s* = ln(c1*c2/c3)/c2`` (where ``dmu/ds = 0``), or at ``max_slip``
+        when ``s*`` lies beyond it, as for ice (``c3 = 0``: the curve rises
+        monotonically, no interior peak)."""
+        v, theta, max_slip = check_peak_arguments(np.reshape(v, -1), theta, max_slip)
         p = self.params
         s_star = math.log(p.c1 * p.c2 / p.c3) / p.c2 if p.c3 > 0 else math.inf
-        s = min(s_star, max_slip)
-        return s, float(self.mu_steady(s, v, theta))
-
-    def peaks(self, v, theta: float, max_slip: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`peak` at every speed of the 1-d array ``v`` [m/s], as arrays."""
-        v = np.asarray(v, dtype=np.float64).reshape(-1)
-        s = self.peak(float(v[0]), theta, max_slip)[0] if v.size else 0.0
-        for x in v:
-            check_peak_arguments(x, theta, max_slip)
-        return np.full(v.size, s), self.mu_steady(np.full(v.size, s), v, float(theta))
+        slip = np.full(v.size, min(s_star, max_slip))
+        return slip, self.mu_steady(slip, v, theta)
