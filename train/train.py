@@ -70,10 +70,9 @@ from .checkpoints import (
 )
 from .cli import prepare_out
 from .roads import THETA_ROADS, training_groups
-from .spec import load_spec
+from .spec import ALGOS, load_spec
 from .warm_start import warm_start
 
-ALGOS = tuple(ALGO_CLASSES)
 OFF_POLICY = ("sac", "td3")  # their checkpoints keep the replay buffer
 TRAINING_MODELS = (*SEED_MODELS, *SURFACE_MODELS)  # trained on by default: every built-in
 
@@ -144,8 +143,9 @@ def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
 
 def agent_interface(keys: dict | None, groups: list[dict], n_envs: int, seed: int,
                     saved=None) -> AgentInterface | None:
-    """The agent interface of the hyperparameter file's ``interface`` mapping (None: the
-    SB3 model acts on the env directly): the adapter its ``kind`` names
+    """The agent interface of the hyperparameter file's ``interface`` mapping, as
+    :func:`train.spec.load_spec` checked it (None: the SB3 model acts on the env
+    directly): the adapter its ``kind`` names
     (:data:`agents.adapters.ADAPTERS`), built from the kind's keys for the training
     groups' env config, and the inputs: ``history``, and with ``scale_observations`` the
     scaling :func:`measure_obs_scale` measures. A resumed model keeps the interface it was
@@ -156,11 +156,7 @@ def agent_interface(keys: dict | None, groups: list[dict], n_envs: int, seed: in
     kind = keys.pop("kind", None)
     scale_obs = keys.pop("scale_observations", False)
     history = keys.pop("history", 1)
-    if not isinstance(scale_obs, bool):
-        raise ValueError(f"interface scale_observations must be true or false, got "
-                         f"{scale_obs!r}")
     adapter = adapter_class(kind).from_config(keys, resolve_config(groups[0]))
-    Inputs(None, history)  # validates the history before the scale is measured
     stored = saved_interface(saved)
     if stored is not None:
         return stored
