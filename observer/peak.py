@@ -1,0 +1,255 @@
+"""Compiled kernels of the peak estimators: the road's friction potential (the peak slip
+``lambda*`` and the peak friction ``mu_max``, docs/model.md section 11) estimated online,
+per car, from the observer's outputs.
+
+**The recursive fit** (``rls_update``). The curve family is Burckhardt's without its speed
+factor, ``mu(s) = c1*(1 - exp(-c2*s)) - c3*s``. For each ``c2`` of a fixed grid
+``c2_1 < ... < c2_K`` the model is linear in ``(c1, c3)``, so an exponentially weighted
+least-squares fit is exact from the sufficient statistics, updated per sample ``(s, y)``
+(``s`` the slip, ``y`` the friction) with the forgetting factor ``f = exp(-dt/memory)``::
+
+    A_j <- f*A_j + phi_j*phi_j',  b_j <- f*b_j + phi_j*y,  yy <- f*yy + y^2,  W <- f*W + 1
+    phi_j = (1 - exp(-c2_j*s), -s)
+    (c1, c3)_j = (A_j + ridge*I)^-1 b_j,   r_j = yy - 2*theta_j'b_j + theta_j'A_j*theta_j
+
+A sample counts only while the slip exceeds ``slip_floor`` and the speed ``speed_floor``
+(below that the slip is noise over a small speed): then nothing is forgotten either, and
+the estimate holds. The ``K`` fits are averaged with the weights of a posterior over the
+grid, ``w_j ~ exp(-(r_j - r_min)/(2*sigma^2) - ln(c2_j/prior_c2)^2/(2*prior_width^2))``,
+``sigma^2 = max(r_min/(W - 3), noise_floor^2)``; each fit's peak is in closed form::
+
+    lambda_j = ln(c1*c2/c3)/c2  in [slip_min, lock_slip]  (lock_slip when c3 <= 0 or c1*c2 <= c3)
+    mu_j     = c1*(1 - exp(-c2*lambda_j)) - c3*lambda_j
+
+and the outputs are ``lambda_star_hat = sum w_j*lambda_j``, ``mu_max_hat = sum w_j*mu_j``
+and ``lambda_star_std``, the posterior standard deviation of ``lambda_j``. Before
+``min_samples`` samples the outputs are the prior ``prior_lambda``, the current friction
+and ``prior_std``. The slip is first given the lag of the observer's ``mu_hat`` filter
+(``s += lag_gain*(slip - s)``, ``lag_gain = 1 - exp(-dt/tau_mu)``, 1 without a filter), so
+that the two signals pair alike.
+
+**The learned correction** (``learned_update``). The same fit, then a small network
+(``tanh`` layers) maps the fit's ``features`` (the posterior weights, the fit's outputs,
+the current slip, friction and speed, the time since the onset, the largest slip met) to
+``(lambda_star_hat, mu_max_hat)``; the standard deviation stays the fit's.
+
+Everything here is per car, on rows ``[lo, hi)`` of arrays the caller owns, and
+allocates nothing but the per-call scratch of the network.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+PEAK_NAMES = ("lambda_star_hat", "mu_max_hat", "lambda_star_std")  # the outputs, in order
+P_LAMBDA, P_MU, P_STD = range(3)
+N_PEAK = len(PEAK_NAMES)
+
+# The fit's settings vector: these fields, then the c2 grid.
+FIT_FIELDS = (
+    "memory", "slip_floor", "speed_floor", "lock_slip", "slip_min", "ridge", "prior_c2",
+    "prior_width", "noise_floor", "min_samples", "prior_lambda", "prior_std", "speed_scale",
+    "time_scale",
+)
+(F_MEMORY, F_SLIP_FLOOR, F_SPEED_FLOOR, F_LOCK, F_SLIP_MIN, F_RIDGE, F_PRIOR_C2,
+ F_PRIOR_WIDTH, F_NOISE_FLOOR, F_MIN_SAMPLES, F_PRIOR_LAMBDA, F_PRIOR_STD, F_SPEED_SCALE,
+ F_TIME_SCALE) = range(len(FIT_FIELDS))
+F_GRID = len(FIT_FIELDS)
+
+# A car's state: these entries, then five statistics per grid point (A11, A12, A22, b1, b2).
+STATE_FIELDS = ("slip", "yy", "weight", "time", "slip_max")
+S_SLIP, S_YY, S_W, S_TIME, S_SLIP_MAX = range(len(STATE_FIELDS))
+S_BANK = len(STATE_FIELDS)
+N_STATS = 5
+
+N_FIT_FEATURES = 8  # the features besides the K posterior weights
+
+
+def state_width(k: int) -> int:
+    """Floats of a car's state for a grid of ``k`` values of ``c2``."""
+    return S_BANK + N_STATS * k
+
+
+def feature_width(k: int) -> int:
+    """Inputs of the learned correction for a grid of ``k`` values of ``c2``."""
+    return k + N_FIT_FEATURES
+
+
+@nb.njit(cache=True, _nrt=False)
+def fit_reset(state, i):
+    """Forget car ``i``'s samples: a new stop begins."""
+    for k in range(state.shape[1]):
+        state[i, k] = 0.0
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _absorb(state, fit, i, slip, mu, v, lag_gain, dt):
+    """Take one sample of car ``i`` into its statistics (module doc)."""
+    s = state[i, S_SLIP] + lag_gain * (slip - state[i, S_SLIP])
+    state[i, S_SLIP] = s
+    state[i, S_TIME] += dt
+    if not (s > fit[F_SLIP_FLOOR] and v > fit[F_SPEED_FLOOR] and math.isfinite(mu)):
+        return
+    state[i, S_SLIP_MAX] = max(state[i, S_SLIP_MAX], s)
+    f = math.exp(-dt / fit[F_MEMORY])
+    state[i, S_YY] = f * state[i, S_YY] + mu * mu
+    state[i, S_W] = f * state[i, S_W] + 1.0
+    k = fit.size - F_GRID
+    for j in range(k):
+        c = S_BANK + N_STATS * j
+        p1 = -math.expm1(-fit[F_GRID + j] * s)
+        p2 = -s
+        state[i, c] = f * state[i, c] + p1 * p1
+        state[i, c + 1] = f * state[i, c + 1] + p1 * p2
+        state[i, c + 2] = f * state[i, c + 2] + p2 * p2
+        state[i, c + 3] = f * state[i, c + 3] + p1 * mu
+        state[i, c + 4] = f * state[i, c + 4] + p2 * mu
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _grid_fit(state, fit, i, j):
+    """``(c1, c3, residual)`` of grid point ``j``'s fit for car ``i``."""
+    c = S_BANK + N_STATS * j
+    a11, a12, a22 = state[i, c], state[i, c + 1], state[i, c + 2]
+    b1, b2 = state[i, c + 3], state[i, c + 4]
+    r11, r22 = a11 + fit[F_RIDGE], a22 + fit[F_RIDGE]
+    det = r11 * r22 - a12 * a12
+    c1 = (r22 * b1 - a12 * b2) / det
+    c3 = (r11 * b2 - a12 * b1) / det
+    resid = state[i, S_YY] - 2.0 * (c1 * b1 + c3 * b2) + (
+        c1 * c1 * a11 + 2.0 * c1 * c3 * a12 + c3 * c3 * a22)
+    return c1, c3, max(resid, 0.0)
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def curve_peak(c1, c2, c3, slip_min, lock_slip):
+    """``(lambda, mu)`` of the peak of ``c1*(1 - exp(-c2*s)) - c3*s`` over
+    ``[slip_min, lock_slip]``: ``ln(c1*c2/c3)/c2`` when that is an interior maximum, else
+    the bound ``lock_slip`` (a curve rising all the way)."""
+    if c3 > 0.0 and c1 * c2 > c3:
+        lam = min(max(math.log(c1 * c2 / c3) / c2, slip_min), lock_slip)
+    else:
+        lam = lock_slip
+    return lam, -c1 * math.expm1(-c2 * lam) - c3 * lam
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _posterior(state, fit, i, weights):
+    """The posterior weights of the grid for car ``i`` (normalised, into ``weights``) and
+    the averaged ``(lambda, mu, std)`` (module doc)."""
+    k = fit.size - F_GRID
+    best = 1e300
+    for j in range(k):
+        c1, c3, resid = _grid_fit(state, fit, i, j)
+        weights[j] = resid
+        best = min(best, resid)
+    sigma2 = max(best / max(state[i, S_W] - 3.0, 1.0), fit[F_NOISE_FLOOR] ** 2)
+    total = lam_sum = mu_sum = lam2_sum = 0.0
+    for j in range(k):
+        c1, c3, resid = _grid_fit(state, fit, i, j)
+        c2 = fit[F_GRID + j]
+        prior = math.log(c2 / fit[F_PRIOR_C2]) / fit[F_PRIOR_WIDTH]
+        w = math.exp(-(resid - best) / (2.0 * sigma2) - 0.5 * prior * prior)
+        lam, mu = curve_peak(c1, c2, c3, fit[F_SLIP_MIN], fit[F_LOCK])
+        weights[j] = w
+        total += w
+        lam_sum += w * lam
+        mu_sum += w * mu
+        lam2_sum += w * lam * lam
+    for j in range(k):
+        weights[j] /= total
+    lam = lam_sum / total
+    return lam, mu_sum / total, math.sqrt(max(lam2_sum / total - lam * lam, 0.0))
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _fit_outputs(state, fit, i, mu, weights, out):
+    """The fit's outputs of car ``i`` into ``out[i]`` (the prior before ``min_samples``)."""
+    if state[i, S_W] < fit[F_MIN_SAMPLES]:
+        out[i, P_LAMBDA] = fit[F_PRIOR_LAMBDA]
+        out[i, P_MU] = max(mu, 0.0) if math.isfinite(mu) else 0.0
+        out[i, P_STD] = fit[F_PRIOR_STD]
+        for j in range(weights.size):
+            weights[j] = 1.0 / weights.size
+        return
+    lam, mu_max, std = _posterior(state, fit, i, weights)
+    out[i, P_LAMBDA] = lam
+    out[i, P_MU] = mu_max
+    out[i, P_STD] = std
+
+
+@nb.njit(cache=True)
+def rls_update(state, fit, slip, mu, v, lag_gain, dt, out, lo, hi):
+    """One control period of the fit for cars ``[lo, hi)``: absorb each car's sample
+    ``(slip[i], mu[i])`` at speed ``v[i]`` [m/s] (``lag_gain[i]``: the slip's lag, module
+    doc; ``dt`` [s] the period), then write its ``PEAK_NAMES`` to ``out[i]``."""
+    weights = np.empty(fit.size - F_GRID)
+    for i in range(lo, hi):
+        _absorb(state, fit, i, slip[i], mu[i], v[i], lag_gain[i], dt)
+        _fit_outputs(state, fit, i, mu[i], weights, out)
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _features(state, fit, i, mu, v, weights, out, x):
+    """The learned correction's inputs for car ``i`` into ``x`` (after
+    :func:`_fit_outputs` filled ``weights`` and ``out[i]``)."""
+    k = weights.size
+    for j in range(k):
+        x[j] = weights[j]
+    x[k] = out[i, P_LAMBDA]
+    x[k + 1] = out[i, P_MU]
+    x[k + 2] = out[i, P_STD]
+    x[k + 3] = state[i, S_SLIP]
+    x[k + 4] = mu if math.isfinite(mu) else 0.0
+    x[k + 5] = v / fit[F_SPEED_SCALE]
+    x[k + 6] = min(state[i, S_TIME], fit[F_TIME_SCALE]) / fit[F_TIME_SCALE]
+    x[k + 7] = state[i, S_SLIP_MAX]
+
+
+@nb.njit(cache=True)
+def fit_features(state, fit, mu, v, out, features):
+    """The learned correction's inputs of every car (``features[n, feature_width(K)]``)
+    from the fit's state after its update this period (``out``: its outputs); the
+    training data of the network."""
+    weights = np.empty(fit.size - F_GRID)
+    for i in range(state.shape[0]):
+        _fit_outputs(state, fit, i, mu[i], weights, out)
+        _features(state, fit, i, mu[i], v[i], weights, out, features[i])
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _dense(w, b, x, y, squash):
+    """``y = tanh(w @ x + b)`` (or without the ``tanh`` when ``squash`` is 0)."""
+    for r in range(w.shape[0]):
+        acc = b[r]
+        for c in range(w.shape[1]):
+            acc += w[r, c] * x[c]
+        y[r] = math.tanh(acc) if squash else acc
+
+
+@nb.njit(cache=True)
+def learned_update(state, fit, slip, mu, v, lag_gain, dt, net, out, lo, hi):
+    """:func:`rls_update`, then the network ``net = (x_mean, x_scale, w1, b1, w2, b2, w3,
+    b3)`` maps each car's standardised features ``(x - x_mean)/x_scale`` to
+    ``(lambda_star_hat, mu_max_hat)``, kept in ``[slip_min, lock_slip]`` and ``>= 0``."""
+    x_mean, x_scale, w1, b1, w2, b2, w3, b3 = net
+    k = fit.size - F_GRID
+    weights = np.empty(k)
+    x = np.empty(k + N_FIT_FEATURES)
+    h1 = np.empty(w1.shape[0])
+    h2 = np.empty(w2.shape[0])
+    y = np.empty(w3.shape[0])
+    for i in range(lo, hi):
+        _absorb(state, fit, i, slip[i], mu[i], v[i], lag_gain[i], dt)
+        _fit_outputs(state, fit, i, mu[i], weights, out)
+        _features(state, fit, i, mu[i], v[i], weights, out, x)
+        for j in range(x.size):
+            x[j] = (x[j] - x_mean[j]) / x_scale[j]
+        _dense(w1, b1, x, h1, 1)
+        _dense(w2, b2, h1, h2, 1)
+        _dense(w3, b3, h2, y, 0)
+        out[i, P_LAMBDA] = min(max(y[0], fit[F_SLIP_MIN]), fit[F_LOCK])
+        out[i, P_MU] = max(y[1], 0.0)
