@@ -16,15 +16,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from envs import MAX_EPISODE_STEPS
 from envs.actions import action_space
-from envs.batch import BrakingBatch, EpisodeReadout
+from envs.batch import BrakingBatch, EpisodeReadout, observation_space
 from envs.config import check_cars, configs_of_cars, episode_config, resolve_config
-from envs.control_period import I_V, OBS_HIGH, OBS_LOW
+from envs.control_period import I_V
 from envs.params import check_count, check_num_threads
 from envs.render import Renderer, render_metadata
 
@@ -70,7 +69,7 @@ class BrakingVecEnv(EpisodeReadout, VecEnv):
         self._actions = None  # set by step_async
         super().__init__(
             num_envs,
-            spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32),
+            observation_space(self.config),
             action_space(self.config["action_mode"]),
         )
         self.metadata = render_metadata(self.metadata, self.config)

@@ -11,6 +11,7 @@ all, with what a separate batch per config would give to the bit.
 from __future__ import annotations
 
 import numpy as np
+from gymnasium import spaces
 
 from observer.kernel import N_OBS
 
@@ -20,8 +21,10 @@ from .actuator import ACTUATOR_KEYS
 from .config import CAR_KEYS
 from .control_period import INFO_KEYS, N_INFO, REWARD_TERMS
 from .friction.base import N_SURFACE
+from .friction.potential import FrictionPotential
 from .friction.presets import SurfaceFrictionModel
-from .observation import OBSERVATION_MODES
+from .observation import observation_names
+from .peak_estimator import N_PEAK, PEAK_HIGH, PEAK_LOW, PEAK_NAMES
 from .road import RoadProfile, SurfaceProfile, piece_table
 from .simulator import Simulator
 
@@ -106,6 +109,26 @@ def _simulator(config: dict, n: int) -> Simulator:
     )
 
 
+def observation_bounds(config: dict) -> tuple[np.ndarray, np.ndarray]:
+    """``(low, high)`` of the observation (float32) under a resolved config: the five
+    entries' ``OBS_LOW`` and ``OBS_HIGH``, then with a peak estimator its slots'
+    ``PEAK_LOW`` and ``PEAK_HIGH``."""
+    if config["peak_estimator"] is None:
+        return control_period.OBS_LOW, control_period.OBS_HIGH
+    return (np.concatenate([control_period.OBS_LOW, PEAK_LOW]),
+            np.concatenate([control_period.OBS_HIGH, PEAK_HIGH]))
+
+
+def observation_space(config: dict) -> spaces.Box:
+    """The observation space of one car under a resolved config."""
+    low, high = observation_bounds(config)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+# The info keys of a peak estimator: its outputs, then the true friction potential.
+PEAK_INFO_KEYS = PEAK_NAMES + ("lambda_star", "mu_max")
+
+
 def _info_dict(values: list) -> dict:
     """The ``info`` dict from one car's column of ``info_values`` (as Python floats)."""
     (
@@ -170,7 +193,8 @@ class EpisodeReadout:
 
     @property
     def observation_values(self) -> np.ndarray:
-        """float32 (N, 5): the observations last returned (by a reset or a step)."""
+        """float32 (N, 5), or (N, 8) with a peak estimator: the observations last
+        returned (by a reset or a step)."""
         return self._batch.observation_values
 
 
@@ -196,7 +220,7 @@ class BrakingBatch:
         self.v0 = np.ones(n)
         self.d_ref = np.ones(n)  # [m] v0^2/(2g): scale of the distance reward
         self.info_values = np.zeros((N_INFO, n))
-        self.observation_values = np.zeros((n, 5), dtype=np.float32)
+        self.peak = None  # the config's peak estimator (set by _adopt)
         self.reward = self.info_values[control_period.I_REWARD]  # views, shape (n,)
         self.reward_terms = {
             k: self.info_values[control_period.I_TERMS + j] for j, k in enumerate(REWARD_TERMS)
@@ -241,6 +265,7 @@ class BrakingBatch:
         config = configs[0]
         if rebuild:
             self.sim = _simulator(config, self.n)
+        self._adopt_peak(configs, rebuild)
         self._physics_groups(configs)
         if rebuild:
             self._step = self._entry()
@@ -258,6 +283,57 @@ class BrakingBatch:
         self._noisy = [i for i in range(self.n) if configs[i]["omega_noise"] > 0]
         self._noise = np.zeros((self.n, self.sim.n_sub))
         self._no_noise = np.zeros((self.n, self.sim.n_sub))
+
+    def _adopt_peak(self, configs: list[dict], rebuild: bool) -> None:
+        """The peak estimator's arrays: its per-car state, outputs ``peak_values[n, 3]``
+        and slip lags, the truth's tables, and an observation with its slots. The
+        observation's width is set at the first config: a later one may not add or drop
+        the estimator (``ValueError``)."""
+        config = configs[0]
+        peak = config["peak_estimator"]
+        width = 5 if peak is None else 5 + N_PEAK
+        if not hasattr(self, "observation_values"):
+            self.observation_values = np.zeros((self.n, width), dtype=np.float32)
+        elif self.observation_values.shape[1] != width:
+            raise ValueError(
+                f"reset options cannot change 'peak_estimator' between None and an estimator "
+                f"({self.peak!r} to {peak!r}): it sets the observation space; make a new env")
+        if peak is None:
+            self.peak = None
+            self._entry_observation = self.observation_values
+            return
+        if self.peak is None or peak.state_width != self._peak_state.shape[1]:
+            self._peak_state = np.zeros((self.n, peak.state_width))
+            self.peak_values = np.zeros((self.n, N_PEAK))
+            self._entry_observation = np.zeros((self.n, 5), dtype=np.float32)
+        self.peak = peak
+        dt = config["control_dt"]
+        taus = np.array([cfg["observer"].tau_mu for cfg in configs])
+        self._lag_gain = np.where(taus > 0, -np.expm1(-dt / np.where(taus > 0, taus, 1.0)), 1.0)
+        if rebuild or self.potential.model != self.sim.model:
+            self.potential = FrictionPotential(self.sim.model, config["lock_slip"])
+        truth = config["observation"] == "truth"
+        rows = (control_period.I_SLIP, control_period.I_MU, control_period.I_V) if truth else (
+            control_period.I_SLIP_HAT, control_period.I_MU_HAT, control_period.I_V_HAT)
+        self._peak_inputs = tuple(self.info_values[r] for r in rows)
+
+    def friction_potential(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lambda*, mu_max)`` of every car now: the true friction potential at its
+        speed and road (:class:`envs.friction.potential.FrictionPotential`)."""
+        sim = self.sim
+        return self.potential.at(sim.v, sim.theta, sim.surface_params)
+
+    def _peak_slots(self, rows=slice(None)) -> None:
+        """The observation of ``rows``: the entry's five entries, then the estimator's
+        outputs, or under ``observation="truth"`` the true ``lambda*`` and ``mu_max``
+        (standard deviation 0), clipped to the slots' bounds."""
+        out = self.observation_values
+        out[rows, :5] = self._entry_observation[rows]
+        values = self.peak_values[rows]
+        if self.config["observation"] == "truth":
+            lam, mu = self.friction_potential()
+            values = np.column_stack([lam[rows], mu[rows], np.zeros_like(lam[rows])])
+        out[rows, 5:] = np.clip(values, PEAK_LOW, PEAK_HIGH)
 
     def _pieces(self, profile_of, values_of, width: int) -> tuple:
         """``(rows, starts, values)`` of :func:`envs.road.pieces_now` for the cars whose
@@ -316,8 +392,11 @@ class BrakingBatch:
         self.d_ref[i] = v0 * v0 / (2.0 * sim.vehicle.g)
         control_period.read_reset(
             sim.plant, sim.obs, sim.theta, self._rc, self.info_values,
-            self.observation_values, i,
+            self._entry_observation, i,
         )
+        if self.peak is not None:
+            self.peak.reset(self._peak_state, self.peak_values, i, self._peak_inputs[1][i])
+            self._peak_slots(slice(i, i + 1))
 
     def load_actions(self, actions) -> np.ndarray:
         """:func:`load_actions` into the batch's own float64 array (n, 1), returned."""
@@ -349,9 +428,8 @@ class BrakingBatch:
         self._run(self._actions, noise)
         values = self.info_values[:, 0].tolist()  # one read of the car's column
         terminated = values[control_period.I_V] <= sim.v_stop
-        return self.observation_values[0].copy(), values[control_period.I_REWARD], terminated, (
-            _info_dict(values)
-        )
+        info = _info_dict(values) if self.peak is None else self.info(0)
+        return self.observation_values[0].copy(), values[control_period.I_REWARD], terminated, info
 
     def _args(self, actions: np.ndarray, noise: np.ndarray) -> tuple:
         """The arguments of the compiled period call (:func:`control_period.episode_entry`)."""
@@ -360,7 +438,7 @@ class BrakingBatch:
             sim.model_vector, sim.vehicle_vector, self._oc, sim.plant, sim.obs, self._cmd,
             sim.theta, sim.surface_params, noise, self._settings, self._st, self._ob, actions,
             self._rc, self.v0, self.d_ref, self._prev, self.info_values,
-            self.observation_values, self._bounds, self._theta_pieces, self._surface_pieces,
+            self._entry_observation, self._bounds, self._theta_pieces, self._surface_pieces,
         )
 
     def _run(self, actions: np.ndarray, noise: np.ndarray) -> None:
@@ -375,25 +453,43 @@ class BrakingBatch:
             self._call = control_period.compiled_overload(self._step, args)
         else:
             self._call(*args)
+        if self.peak is not None:
+            slip, mu, v = self._peak_inputs
+            self.peak.update(self._peak_state, slip, mu, v, self._lag_gain,
+                             self.config["control_dt"], self.peak_values, 0, self.n)
+            self._peak_slots()
 
     # -- read-outs ---------------------------------------------------------------
     @property
     def observation_names(self) -> tuple[str, ...]:
         """The names of the observation's entries: the estimates', or the truth's when
-        the config's ``observation`` is ``"truth"``."""
-        return OBSERVATION_MODES[self.config["observation"]]
+        the config's ``observation`` is ``"truth"``; then the peak estimator's slots."""
+        return observation_names(self.config["observation"], self.peak)
 
     def observations(self) -> np.ndarray:
-        """float32 array (n, 5) in ``OBSERVATION_NAMES`` order, clipped to the bounds."""
+        """float32 array (n, 5), or (n, 8) with a peak estimator, in
+        :attr:`observation_names` order, clipped to the bounds."""
         return self.observation_values.copy()
 
     def observation(self, i: int) -> np.ndarray:
-        """Car ``i``'s observation (float32, shape (5,))."""
+        """Car ``i``'s observation (float32, shape (5,) or (8,))."""
         return self.observation_values[i].copy()
 
+    def _peak_info(self) -> dict:
+        """With a peak estimator, the ``PEAK_INFO_KEYS`` of every car (arrays (n,))."""
+        if self.peak is None:
+            return {}
+        lam, mu = self.friction_potential()
+        values = dict(zip(PEAK_NAMES, self.peak_values.T.copy(), strict=True))
+        return {**values, "lambda_star": lam, "mu_max": mu}
+
     def info(self, i: int) -> dict:
-        """The ``info`` dict of car ``i`` (true state, estimates and reward terms)."""
-        return _info_dict(self.info_values[:, i].tolist())
+        """The ``info`` dict of car ``i`` (true state, estimates and reward terms; with a
+        peak estimator also ``PEAK_INFO_KEYS``)."""
+        info = _info_dict(self.info_values[:, i].tolist())
+        for key, values in self._peak_info().items():
+            info[key] = float(values[i])
+        return info
 
     def infos(self) -> dict:
         """Vector-env ``info``: each key of :meth:`info` as an array of shape (n,), and
@@ -403,4 +499,5 @@ class BrakingBatch:
         info["locked"] = values[control_period.I_LOCKED] > 0.5
         terms = values[control_period.I_TERMS :]
         info["reward_terms"] = dict(zip(REWARD_TERMS, terms, strict=False))
+        info.update(self._peak_info())
         return info

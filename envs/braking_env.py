@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from .actions import action_space, action_value
-from .batch import BrakingBatch, EpisodeReadout
+from .batch import BrakingBatch, EpisodeReadout, observation_space
 from .config import default_config, episode_config, resolve_config
-from .control_period import OBS_HIGH, OBS_LOW
 from .render import HUMAN_FPS, Renderer, display_backend, frame_skip, render_metadata
 
 
@@ -176,7 +174,7 @@ class QuarterCarBrakingEnv(EpisodeReadout, gym.Env):
         self.config = self._base_config
         self._batch = BrakingBatch(self.config, 1)
         self.action_space = action_space(self.config["action_mode"])
-        self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.observation_space = observation_space(self.config)
         self.metadata = render_metadata(self.metadata, self.config)
         self._renderer = None
         if render_mode is not None:

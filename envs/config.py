@@ -19,6 +19,7 @@ from .actuator import ACTUATOR_KEYS, resolve_actuator
 from .friction.base import FrictionModel
 from .friction.registry import FRICTION_MODELS, SURFACE_MODELS, resolve_friction_model, surfaces
 from .observation import OBSERVATION_MODES
+from .peak_estimator import resolve_peak_estimator
 from .road import SurfaceProfile, parse_theta
 
 DEFAULT_PHYSICS_DT = 5e-4  # [s] physics sub-step (also the Simulator's default)
@@ -58,6 +59,7 @@ def default_config() -> dict[str, Any]:
         "reward_pressure_rate_weight": 0.0,  # weight of -|change of pressure|/p_max
         "reward_energy_weight": 0.0,  # weight of (v_prev^2 - v^2)/v0^2 (shaping, sums to ~1)
         "v_scale": 40.0,  # [m/s] speed scale of the observation
+        "peak_estimator": None,  # None, "rls", "learned" or a PeakEstimator (envs.peak_estimator)
         "observation": "estimates",  # or "truth": the true mu, v, slip in the same slots
     }
 
@@ -230,6 +232,8 @@ def resolve_config(overrides: dict | None = None, base: dict | None = None) -> d
             f"config key 'observation' must be one of {list(OBSERVATION_MODES)}, got "
             f"{config['observation']!r}"
         )
+    config["peak_estimator"] = resolve_peak_estimator(config["peak_estimator"],
+                                                      config["lock_slip"])
     return config
 
 

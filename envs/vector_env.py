@@ -5,16 +5,14 @@ from __future__ import annotations
 import gymnasium as gym
 import numba as nb
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import control_period
 from .actions import action_space
-from .batch import BrakingBatch, EpisodeReadout
+from .batch import BrakingBatch, EpisodeReadout, observation_space
 from .config import check_cars, configs_of_cars, default_config, episode_config, resolve_config
-from .control_period import OBS_HIGH, OBS_LOW
 from .params import check_count, check_num_threads
 from .render import CarFrames, Renderer, render_metadata
 
@@ -123,7 +121,7 @@ class QuarterCarBrakingVectorEnv(EpisodeReadout, VectorEnv):
         self._batch = BrakingBatch(configs_of_cars(self._cars, self._base_config),
                                    self.num_envs, check_num_threads(num_threads))
         self.single_action_space = action_space(self.config["action_mode"])
-        self.single_observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.single_observation_space = observation_space(self.config)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._rngs = [None] * self.num_envs

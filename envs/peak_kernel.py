@@ -44,6 +44,8 @@ import math
 import numba as nb
 import numpy as np
 
+from .vecmath import vexp, vexpm1, vlog
+
 PEAK_NAMES = ("lambda_star_hat", "mu_max_hat", "lambda_star_std")  # the outputs, in order
 P_LAMBDA, P_MU, P_STD = range(3)
 N_PEAK = len(PEAK_NAMES)
@@ -52,16 +54,16 @@ N_PEAK = len(PEAK_NAMES)
 FIT_FIELDS = (
     "memory", "slip_floor", "speed_floor", "lock_slip", "slip_min", "ridge", "prior_c2",
     "prior_width", "noise_floor", "min_samples", "prior_lambda", "prior_std", "speed_scale",
-    "time_scale",
+    "time_scale", "output_every",
 )
 (F_MEMORY, F_SLIP_FLOOR, F_SPEED_FLOOR, F_LOCK, F_SLIP_MIN, F_RIDGE, F_PRIOR_C2,
  F_PRIOR_WIDTH, F_NOISE_FLOOR, F_MIN_SAMPLES, F_PRIOR_LAMBDA, F_PRIOR_STD, F_SPEED_SCALE,
- F_TIME_SCALE) = range(len(FIT_FIELDS))
+ F_TIME_SCALE, F_OUTPUT_EVERY) = range(len(FIT_FIELDS))
 F_GRID = len(FIT_FIELDS)
 
 # A car's state: these entries, then five statistics per grid point (A11, A12, A22, b1, b2).
-STATE_FIELDS = ("slip", "yy", "weight", "time", "slip_max")
-S_SLIP, S_YY, S_W, S_TIME, S_SLIP_MAX = range(len(STATE_FIELDS))
+STATE_FIELDS = ("slip", "yy", "weight", "time", "slip_max", "periods")
+S_SLIP, S_YY, S_W, S_TIME, S_SLIP_MAX, S_PERIODS = range(len(STATE_FIELDS))
 S_BANK = len(STATE_FIELDS)
 N_STATS = 5
 
@@ -86,6 +88,14 @@ def fit_reset(state, i):
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
+def _due(state, i, every):
+    """Whether car ``i``'s outputs are renewed this period: its first, then every
+    ``every``-th (in between they hold)."""
+    state[i, S_PERIODS] += 1.0
+    return (state[i, S_PERIODS] - 1.0) % every == 0.0
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
 def _absorb(state, fit, i, slip, mu, v, lag_gain, dt):
     """Take one sample of car ``i`` into its statistics (module doc)."""
     s = state[i, S_SLIP] + lag_gain * (slip - state[i, S_SLIP])
@@ -94,13 +104,13 @@ def _absorb(state, fit, i, slip, mu, v, lag_gain, dt):
     if not (s > fit[F_SLIP_FLOOR] and v > fit[F_SPEED_FLOOR] and math.isfinite(mu)):
         return
     state[i, S_SLIP_MAX] = max(state[i, S_SLIP_MAX], s)
-    f = math.exp(-dt / fit[F_MEMORY])
+    f = vexp(-dt / fit[F_MEMORY])
     state[i, S_YY] = f * state[i, S_YY] + mu * mu
     state[i, S_W] = f * state[i, S_W] + 1.0
     k = fit.size - F_GRID
     for j in range(k):
         c = S_BANK + N_STATS * j
-        p1 = -math.expm1(-fit[F_GRID + j] * s)
+        p1 = -vexpm1(-fit[F_GRID + j] * s)
         p2 = -s
         state[i, c] = f * state[i, c] + p1 * p1
         state[i, c + 1] = f * state[i, c + 1] + p1 * p2
@@ -130,35 +140,35 @@ def curve_peak(c1, c2, c3, slip_min, lock_slip):
     ``[slip_min, lock_slip]``: ``ln(c1*c2/c3)/c2`` when that is an interior maximum, else
     the bound ``lock_slip`` (a curve rising all the way)."""
     if c3 > 0.0 and c1 * c2 > c3:
-        lam = min(max(math.log(c1 * c2 / c3) / c2, slip_min), lock_slip)
+        lam = min(max(vlog(c1 * c2 / c3) / c2, slip_min), lock_slip)
     else:
         lam = lock_slip
-    return lam, -c1 * math.expm1(-c2 * lam) - c3 * lam
+    return lam, -c1 * vexpm1(-c2 * lam) - c3 * lam
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
-def _posterior(state, fit, i, weights):
+def _posterior(state, fit, i, weights, peaks):
     """The posterior weights of the grid for car ``i`` (normalised, into ``weights``) and
-    the averaged ``(lambda, mu, std)`` (module doc)."""
+    the averaged ``(lambda, mu, std)`` (module doc); ``peaks[2, K]`` is scratch."""
     k = fit.size - F_GRID
     best = 1e300
     for j in range(k):
         c1, c3, resid = _grid_fit(state, fit, i, j)
+        c2 = fit[F_GRID + j]
+        prior = vlog(c2 / fit[F_PRIOR_C2]) / fit[F_PRIOR_WIDTH]
         weights[j] = resid
+        peaks[0, j], peaks[1, j] = curve_peak(c1, c2, c3, fit[F_SLIP_MIN], fit[F_LOCK])
+        peaks[2, j] = 0.5 * prior * prior
         best = min(best, resid)
     sigma2 = max(best / max(state[i, S_W] - 3.0, 1.0), fit[F_NOISE_FLOOR] ** 2)
     total = lam_sum = mu_sum = lam2_sum = 0.0
     for j in range(k):
-        c1, c3, resid = _grid_fit(state, fit, i, j)
-        c2 = fit[F_GRID + j]
-        prior = math.log(c2 / fit[F_PRIOR_C2]) / fit[F_PRIOR_WIDTH]
-        w = math.exp(-(resid - best) / (2.0 * sigma2) - 0.5 * prior * prior)
-        lam, mu = curve_peak(c1, c2, c3, fit[F_SLIP_MIN], fit[F_LOCK])
+        w = vexp(-(weights[j] - best) / (2.0 * sigma2) - peaks[2, j])
         weights[j] = w
         total += w
-        lam_sum += w * lam
-        mu_sum += w * mu
-        lam2_sum += w * lam * lam
+        lam_sum += w * peaks[0, j]
+        mu_sum += w * peaks[1, j]
+        lam2_sum += w * peaks[0, j] * peaks[0, j]
     for j in range(k):
         weights[j] /= total
     lam = lam_sum / total
@@ -166,7 +176,7 @@ def _posterior(state, fit, i, weights):
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
-def _fit_outputs(state, fit, i, mu, weights, out):
+def _fit_outputs(state, fit, i, mu, weights, peaks, out):
     """The fit's outputs of car ``i`` into ``out[i]`` (the prior before ``min_samples``)."""
     if state[i, S_W] < fit[F_MIN_SAMPLES]:
         out[i, P_LAMBDA] = fit[F_PRIOR_LAMBDA]
@@ -175,7 +185,7 @@ def _fit_outputs(state, fit, i, mu, weights, out):
         for j in range(weights.size):
             weights[j] = 1.0 / weights.size
         return
-    lam, mu_max, std = _posterior(state, fit, i, weights)
+    lam, mu_max, std = _posterior(state, fit, i, weights, peaks)
     out[i, P_LAMBDA] = lam
     out[i, P_MU] = mu_max
     out[i, P_STD] = std
@@ -187,9 +197,12 @@ def rls_update(state, fit, slip, mu, v, lag_gain, dt, out, lo, hi):
     ``(slip[i], mu[i])`` at speed ``v[i]`` [m/s] (``lag_gain[i]``: the slip's lag, module
     doc; ``dt`` [s] the period), then write its ``PEAK_NAMES`` to ``out[i]``."""
     weights = np.empty(fit.size - F_GRID)
+    peaks = np.empty((3, weights.size))
+    every = fit[F_OUTPUT_EVERY]
     for i in range(lo, hi):
         _absorb(state, fit, i, slip[i], mu[i], v[i], lag_gain[i], dt)
-        _fit_outputs(state, fit, i, mu[i], weights, out)
+        if _due(state, i, every):
+            _fit_outputs(state, fit, i, mu[i], weights, peaks, out)
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
@@ -215,8 +228,9 @@ def fit_features(state, fit, mu, v, out, features):
     from the fit's state after its update this period (``out``: its outputs); the
     training data of the network."""
     weights = np.empty(fit.size - F_GRID)
+    peaks = np.empty((3, weights.size))
     for i in range(state.shape[0]):
-        _fit_outputs(state, fit, i, mu[i], weights, out)
+        _fit_outputs(state, fit, i, mu[i], weights, peaks, out)
         _features(state, fit, i, mu[i], v[i], weights, out, features[i])
 
 
@@ -238,13 +252,17 @@ def learned_update(state, fit, slip, mu, v, lag_gain, dt, net, out, lo, hi):
     x_mean, x_scale, w1, b1, w2, b2, w3, b3 = net
     k = fit.size - F_GRID
     weights = np.empty(k)
+    peaks = np.empty((3, k))
+    every = fit[F_OUTPUT_EVERY]
     x = np.empty(k + N_FIT_FEATURES)
     h1 = np.empty(w1.shape[0])
     h2 = np.empty(w2.shape[0])
     y = np.empty(w3.shape[0])
     for i in range(lo, hi):
         _absorb(state, fit, i, slip[i], mu[i], v[i], lag_gain[i], dt)
-        _fit_outputs(state, fit, i, mu[i], weights, out)
+        if not _due(state, i, every):
+            continue
+        _fit_outputs(state, fit, i, mu[i], weights, peaks, out)
         _features(state, fit, i, mu[i], v[i], weights, out, x)
         for j in range(x.size):
             x[j] = (x[j] - x_mean[j]) / x_scale[j]
