@@ -15,7 +15,7 @@ from gymnasium import spaces
 
 from observer.kernel import N_OBS
 
-from . import control_period, core
+from . import control_period, core, peak_kernel
 from .actions import MODE_VALVE, check_valves, mode_id
 from .actuator import ACTUATOR_KEYS
 from .config import CAR_KEYS
@@ -316,6 +316,19 @@ class BrakingBatch:
         rows = (control_period.I_SLIP, control_period.I_MU, control_period.I_V) if truth else (
             control_period.I_SLIP_HAT, control_period.I_MU_HAT, control_period.I_V_HAT)
         self._peak_inputs = tuple(self.info_values[r] for r in rows)
+
+    def peak_features(self) -> np.ndarray:
+        """The learned correction's inputs of every car now (``(n, F)``,
+        :func:`envs.peak_kernel.fit_features`), from the estimator's state: the training
+        data of :class:`envs.peak_estimator.LearnedPeakEstimator`'s network."""
+        if self.peak is None:
+            raise ValueError("peak_features needs a config with a peak_estimator")
+        _, mu, v = self._peak_inputs
+        k = self.peak.fit.size - peak_kernel.F_GRID
+        features = np.empty((self.n, peak_kernel.feature_width(k)))
+        peak_kernel.fit_features(self._peak_state, self.peak.fit, mu, v,
+                                 self.peak_values.copy(), features)
+        return features
 
     def friction_potential(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lambda*, mu_max)`` of every car now: the true friction potential at its

@@ -39,6 +39,9 @@ from .friction.registry import FRICTION_MODELS
 from .road import pieces_now
 
 OBS_WHEEL, OBS_MU_HAT, OBS_V_HAT, OBS_SLIP_HAT, OBS_PRESSURE = range(5)  # the slots
+# With a peak estimator, its three slots follow (envs.peak_kernel.PEAK_NAMES; filled by
+# envs.batch after the compiled call).
+OBS_LAMBDA_STAR_HAT, OBS_MU_MAX_HAT, OBS_LAMBDA_STAR_STD = range(5, 8)
 OBS_LOW = np.array([0.0, -3.0, -1.0, -1.0, 0.0], dtype=np.float32)
 OBS_HIGH = np.array([2.0, 3.0, 2.0, 1.0, 1.0], dtype=np.float32)
 INFO_KEYS = (

@@ -96,7 +96,8 @@ def unique_labels(specs: list[str]) -> list[str]:
 def run_episode(policy_spec: str, scenario: Scenario, seed: int,
                 label: str | None = None, policy=None,
                 video: Path | None = None,
-                encoding: list | None = None) -> tuple[dict, dict]:
+                encoding: list | None = None,
+                env_kwargs: dict | None = None) -> tuple[dict, dict]:
     """One episode; returns its metrics row (policy named ``label``, by default
     :func:`policy_label`) and its traces (arrays per signal). ``policy``: an already
     loaded learned policy of ``policy_spec`` (reset here), instead of loading it again;
@@ -106,7 +107,8 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
     but perhaps still encoding, for the caller to close. The episode is truncated after
     ``scenario.max_time`` seconds. A learned policy whose interface fixes the env's
     action mode (``action_mode``: valve policies) runs the scenario in that mode
-    (:func:`in_action_mode`); the row's ``action_mode`` says which ran."""
+    (:func:`in_action_mode`); the row's ``action_mode`` says which ran. ``env_kwargs``:
+    config keys set on top of the scenario's (``{"peak_estimator": "rls"}``)."""
     if policy_spec not in CONTROLLERS:
         policy = load_policy(policy_spec, None) if policy is None else policy
         own = getattr(policy, "action_mode", None)
@@ -114,7 +116,8 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
             scenario = in_action_mode([scenario], own)[0]
     periods = round(scenario.max_time / envs.default_config()["control_dt"])
     env = gym.make(envs.ENV_ID, max_episode_steps=periods,
-                   render_mode="rgb_array" if video else None, **scenario.config())
+                   render_mode="rgb_array" if video else None,
+                   **{**scenario.config(), **(env_kwargs or {})})
     if policy_spec in CONTROLLERS:
         policy = make_controller(policy_spec, env)
     if hasattr(policy, "reset"):
@@ -360,13 +363,14 @@ def in_action_mode(scenarios: list[Scenario], action_mode: str) -> list[Scenario
 def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
              plots: bool = True, videos: bool = False,
              action_mode: str = "pressure", torch_threads: int = 1,
-             overwrite: bool = False) -> list[dict]:
+             overwrite: bool = False, env_kwargs: dict | None = None) -> list[dict]:
     """Run every policy on every scenario of ``suite`` in ``action_mode``
     (:func:`in_action_mode`); write the files (module doc), the videos too with
     ``videos``. Learned policies run on ``torch_threads`` CPU threads (1: the fastest
     for these small networks, one step at a time; more contend for the cores). A
     non-empty ``out`` is refused unless ``overwrite``, which first removes an earlier
-    evaluation's files there (:func:`train.cli.prepare_out`)."""
+    evaluation's files there (:func:`train.cli.prepare_out`). ``env_kwargs``: config
+    keys set on every scenario (:func:`run_episode`)."""
     out = prepare_out(out, "evaluate", overwrite=overwrite)
     check_torch_threads(torch_threads)
     scenarios = in_action_mode(get_suite(suite), action_mode)
@@ -377,7 +381,9 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
         torch.set_num_threads(torch_threads)
     out.mkdir(parents=True, exist_ok=True)
     (out / "run.json").write_text(json.dumps(
-        {"policies": policies, "suite": suite, "seed": seed, "argv": sys.argv}, indent=2))
+        {"policies": policies, "suite": suite, "seed": seed, "argv": sys.argv,
+         "env_kwargs": {k: repr(v) if not isinstance(v, (str, int, float, type(None))) else v
+                        for k, v in (env_kwargs or {}).items()}}, indent=2))
     rows: list[dict] = []
     traces: dict[str, dict[str, dict]] = {s.name: {} for s in scenarios}
     with open(out / "results.csv", "w", newline="") as fh:
@@ -394,7 +400,8 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
             video = (out / "traces" / scenario.name / f"{labels[policy].replace('/', '_')}.mp4"
                      if videos else None)
             row, trace = run_episode(policy, scenario, seed + k, labels[policy],
-                                     learned.get(policy), video=video, encoding=encoding)
+                                     learned.get(policy), video=video, encoding=encoding,
+                                     env_kwargs=env_kwargs)
             while len(encoding) > ENCODING:  # bound the ffmpeg processes at work
                 encoding.pop(0).close()
             writer.writerow(row)
