@@ -25,7 +25,7 @@ from .friction.potential import FrictionPotential
 from .friction.presets import SurfaceFrictionModel
 from .observation import observation_names
 from .peak_estimator import N_PEAK, PEAK_HIGH, PEAK_LOW, PEAK_NAMES
-from .road import RoadProfile, SurfaceProfile, piece_table
+from .road import RandomSurface, RoadProfile, SurfaceProfile, piece_table
 from .simulator import Simulator
 
 _PHYSICS_KEYS = ("friction_model", "control_dt", "physics_dt", "v_stop") + ACTUATOR_KEYS
@@ -67,6 +67,8 @@ class _Road:
         self.profile = theta if isinstance(theta, RoadProfile) else None
         self.surface_profile = surface if isinstance(surface, SurfaceProfile) else None
         self.surface_choice = isinstance(surface, tuple)  # a preset drawn per episode
+        self.random_surface = surface if isinstance(surface, RandomSurface) else None
+        self.model = model
         self.surfaces = self._surface_table(surface, model)
         self.noisy = config["omega_noise"] > 0
 
@@ -76,7 +78,7 @@ class _Road:
         config (its own parameters when None); None for the other models."""
         if not isinstance(model, SurfaceFrictionModel):
             return None
-        if surface is None:
+        if surface is None or isinstance(surface, RandomSurface):
             return model.surface_vector()[None, :]
         if isinstance(surface, SurfaceProfile):
             names = surface.names
@@ -330,6 +332,13 @@ class BrakingBatch:
                                  self.peak_values.copy(), features)
         return features
 
+    def peak_coefficients(self, i: int) -> tuple[float, float, float]:
+        """``(c1, c2, c3)`` of car ``i``'s fitted curve (:meth:`envs.peak_estimator.
+        PeakEstimator.coefficients`)."""
+        if self.peak is None:
+            raise ValueError("peak_coefficients needs a config with a peak_estimator")
+        return self.peak.coefficients(self._peak_state, i)
+
     def friction_potential(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lambda*, mu_max)`` of every car now: the true friction potential at its
         speed and road (:class:`envs.friction.potential.FrictionPotential`)."""
@@ -378,7 +387,8 @@ class BrakingBatch:
     # -- episodes ----------------------------------------------------------------
     def reset_car(self, i: int, rng: np.random.Generator) -> None:
         """Start car ``i``'s episode: sample its road (theta, and the surface preset when
-        the config gives several) and speed from ``rng``; counts it in ``episodes[i]``."""
+        the config gives several, or its coefficients on a :class:`RandomSurface`) and
+        speed from ``rng``; counts it in ``episodes[i]``."""
         self.rngs[i] = rng
         self.episodes[i] += 1
         road = self._roads[self._car_road[i]]
@@ -397,7 +407,9 @@ class BrakingBatch:
             v0=v0, theta=theta0, v_hat0_offset=cfg["v_hat0_offset"],
             omega_hat0_offset=cfg["omega_hat0_offset"], index=i,
         )
-        if road.surface_choice:
+        if road.random_surface is not None:
+            sim.surface_params[i] = road.random_surface.draw(road.model, rng)
+        elif road.surface_choice:
             sim.surface_params[i] = road.surfaces[rng.integers(len(road.surfaces))]
         elif road.surfaces is not None:
             sim.surface_params[i] = road.surfaces[0]

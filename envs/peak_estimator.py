@@ -39,7 +39,7 @@ FIT_DEFAULTS = {
     "speed_floor": 3.0,  # [m/s] below this speed the slip is noise: the estimate holds
     "lock_slip": 0.5,  # [-] the bound of lambda* (the config's lock_slip)
     "slip_min": 0.02,  # [-] the smallest lambda* reported
-    "ridge": 1e-3,  # Tikhonov term of each grid point's 2x2 solve
+    "ridge": 1e-6,  # Tikhonov term of each grid point's 2x2 solve
     "prior_c2": 25.0,  # centre of the log-normal prior over c2 (dry asphalt's 24)
     "prior_width": 1.0,  # its width in ln(c2)
     "noise_floor": 0.01,  # [-] the smallest residual standard deviation assumed
@@ -102,7 +102,20 @@ class PeakEstimator:
         pk.fit_reset(state, i)
         out[i] = (self.settings["prior_lambda"], max(mu, 0.0), self.settings["prior_std"])
 
+    @property
+    def grid(self) -> np.ndarray:
+        """The fit's values of ``c2`` (``GRID_SIZE``, log-spaced over ``C2_RANGE``)."""
+        return self.fit[pk.F_GRID:].copy()
+
+    def coefficients(self, state: np.ndarray, i: int) -> tuple[float, float, float]:
+        """``(c1, c2, c3)`` of car ``i``'s best grid point: the curve
+        ``c1*(1 - exp(-c2*s)) - c3*s`` the fit holds now."""
+        return pk.best_fit(state, self.fit, i)[:3]
+
     def update(self, state, slip, mu, v, lag_gain, dt, out, lo, hi) -> None:
+        """One control period of cars ``[lo, hi)`` (samples ``slip``, ``mu`` at speed
+        ``v`` [m/s], slip lags ``lag_gain``, period ``dt`` [s]): their outputs into
+        ``out``."""
         raise NotImplementedError
 
 

@@ -134,6 +134,17 @@ def _grid_fit(state, fit, i, j):
     return c1, c3, max(resid, 0.0)
 
 
+@nb.njit(cache=True, _nrt=False)
+def best_fit(state, fit, i):
+    """``(c1, c2, c3, residual)`` of car ``i``'s grid point of the smallest residual."""
+    best, c1_best, c2_best, c3_best = 1e300, 0.0, 0.0, 0.0
+    for j in range(fit.size - F_GRID):
+        c1, c3, resid = _grid_fit(state, fit, i, j)
+        if resid < best:
+            best, c1_best, c2_best, c3_best = resid, c1, fit[F_GRID + j], c3
+    return c1_best, c2_best, c3_best, best
+
+
 @nb.njit(cache=True, _nrt=False, inline="always")
 def curve_peak(c1, c2, c3, slip_min, lock_slip):
     """``(lambda, mu)`` of the peak of ``c1*(1 - exp(-c2*s)) - c3*s`` over
