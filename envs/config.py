@@ -20,7 +20,7 @@ from .friction.base import FrictionModel
 from .friction.registry import FRICTION_MODELS, SURFACE_MODELS, resolve_friction_model, surfaces
 from .observation import OBSERVATION_MODES
 from .peak_estimator import resolve_peak_estimator
-from .road import SurfaceProfile, parse_theta
+from .road import RandomSurface, SurfaceProfile, parse_theta
 
 DEFAULT_PHYSICS_DT = 5e-4  # [s] physics sub-step (also the Simulator's default)
 DEFAULT_CONTROL_DT = 5e-3  # [s] control period (also the Simulator's default)
@@ -36,7 +36,7 @@ def default_config() -> dict[str, Any]:
     return {
         "friction_model": "lugre_pseudo_static",  # name or FrictionModel instance
         "theta": (1.0, 4.0),  # number, (low, high) sampled per episode, or road profile
-        "surface": None,  # surface models: a preset, [(distance_m, preset), ...] or presets
+        "surface": None,  # surface models: preset, [(distance_m, preset), ...], presets, "random"
         "v0": (25.0, 40.0),  # [m/s] number or (low, high); the wheel starts free rolling
         "control_dt": DEFAULT_CONTROL_DT,  # [s] agent period
         "physics_dt": DEFAULT_PHYSICS_DT,  # [s] physics sub-step
@@ -99,7 +99,9 @@ def _speed(key: str, value, v_stop: float):
 
 
 def _surface(value, model: FrictionModel):
-    """None, a preset name of ``model`` or a :class:`SurfaceProfile` of them."""
+    """None, a preset name of ``model``, a :class:`SurfaceProfile` of them, a tuple of
+    them (one drawn per episode) or a :class:`RandomSurface` (``"random"``: its
+    defaults)."""
     if value is None:
         return None
     presets = surfaces(model)
@@ -110,8 +112,19 @@ def _surface(value, model: FrictionModel):
         )
     allowed = (
         f"None, a surface preset of {model.name!r} ({list(presets)}), a sequence of "
-        f"(distance_m, preset) pieces or a sequence of presets to sample from"
+        f"(distance_m, preset) pieces, a sequence of presets to sample from, \"random\" "
+        f"or a RandomSurface"
     )
+    if isinstance(value, str) and value == "random" and value not in presets:
+        value = RandomSurface()
+    if isinstance(value, RandomSurface):
+        unknown = [name for name in value.presets or () if name not in presets]
+        if unknown:
+            raise ValueError(
+                f"config key 'surface': unknown preset(s) {unknown} in {value!r}; valid "
+                f"surfaces of {model.name!r}: {list(presets)}"
+            )
+        return value
     if isinstance(value, str):
         if value not in presets:
             raise ValueError(f"config key 'surface' must be {allowed}, got {value!r}")
@@ -151,8 +164,8 @@ def resolve_config(overrides: dict | None = None, base: dict | None = None) -> d
 
     Returns a new dict whose ``friction_model`` is a :class:`FrictionModel` instance,
     ``theta`` a float, ``(low, high)`` or :class:`RoadProfile`, ``surface`` None, a
-    preset name, a :class:`SurfaceProfile` or a tuple of preset names (one drawn per
-    episode), ``v0`` a float or range, and ``observer``
+    preset name, a :class:`SurfaceProfile`, a tuple of preset names (one drawn per
+    episode) or a :class:`RandomSurface`, ``v0`` a float or range, and ``observer``
     an :class:`ObserverParams`. Every invalid entry raises ``ValueError``
     (``TypeError`` for a wrong kind of object) naming the key, the value and what is
     allowed."""

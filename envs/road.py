@@ -1,5 +1,6 @@
 """Road surfaces: a fixed theta, a range sampled at each reset, or a profile over distance;
-and, for the surface models, a preset or a profile of presets over distance.
+and, for the surface models, a preset, a profile of presets over distance, or a random
+surface drawn at each reset (:class:`RandomSurface`).
 
 ``theta`` is the road parameter of the friction models (1 dry, 2.5 wet, 4 icy); a surface
 preset names the coefficients of a surface model's curve (``"snow"``).
@@ -7,6 +8,7 @@ preset names the coefficients of a surface model's curve (``"snow"``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -88,6 +90,78 @@ class SurfaceProfile:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(name for _, name in self.pieces)
+
+
+@dataclass(frozen=True)
+class RandomSurface:
+    """A surface model's coefficients drawn at each episode's reset (``surface="random"``
+    is ``RandomSurface()``), from the car's own generator.
+
+    One draw: two presets ``a`` and ``b`` of ``presets`` (default: all of the model's),
+    each uniformly and independently, and ``w ~ U(0, 1)``; then each coefficient the
+    presets name (Burckhardt's ``c1, c2, c3``; the Magic Formula's ``B, C, D, E``)::
+
+        x = a_x**(1 - w) * b_x**w * exp(N(0, spread))      (a_x > 0 and b_x > 0)
+        x = ((1 - w)*a_x + w*b_x) * exp(N(0, spread))     (otherwise: ice's c3 = 0)
+
+    one normal draw per coefficient, in the order of the model's parameters; the other
+    parameters (Burckhardt's ``c4``) keep the model's values. A draw that the model's
+    parameter validation refuses (a Magic Formula ``E`` above 1) is drawn again, whole.
+    ``spread = 0`` gives the geometric interpolation alone; with one preset and
+    ``spread = 0``, that preset.
+    """
+
+    presets: tuple[str, ...] | None = None  # preset names (checked by the env config)
+    spread: float = 0.1  # [-] standard deviation of each coefficient's log jitter
+
+    MAX_TRIES = 1000  # draws before a refused distribution is an error
+
+    def __post_init__(self) -> None:
+        presets = self.presets
+        if presets is not None:
+            if isinstance(presets, str) or not isinstance(presets, (tuple, list)) or (
+                    not presets or not all(isinstance(p, str) for p in presets)):
+                raise ValueError(f"RandomSurface: presets must be None or a non-empty "
+                                 f"sequence of preset names, got {presets!r}")
+            object.__setattr__(self, "presets", tuple(presets))
+        spread = self.spread
+        if isinstance(spread, bool) or not isinstance(spread, (int, float)) or not (
+                math.isfinite(spread) and spread >= 0):
+            raise ValueError(f"RandomSurface: spread must be a finite number >= 0, "
+                             f"got {spread!r}")
+        object.__setattr__(self, "spread", float(spread))
+
+    def names(self, model) -> tuple[str, ...]:
+        """The presets drawn from for ``model`` (a surface friction model)."""
+        return self.presets if self.presets is not None else tuple(model.surfaces())
+
+    def draw(self, model, rng: np.random.Generator) -> np.ndarray:
+        """One record of ``model``'s coefficients (the layout of its ``surface_vector``,
+        ``Simulator.surface_params[i]``) drawn from ``rng`` (class doc)."""
+        names = self.names(model)
+        fields = [f.name for f in dataclasses.fields(model.params_type)]
+        record0 = model.surface_vector()
+        for _ in range(self.MAX_TRIES):
+            a = model.preset(names[int(rng.integers(len(names)))])
+            b = model.preset(names[int(rng.integers(len(names)))])
+            w = float(rng.uniform())
+            keys = [k for k in fields if k in a]
+            jitter = np.exp(rng.normal(0.0, self.spread, size=len(keys)))
+            record = record0.copy()
+            for key, scale in zip(keys, jitter, strict=True):
+                xa, xb = a[key], b[key]
+                if xa > 0 and xb > 0:
+                    x = xa * (xb / xa) ** w  # a^(1-w) * b^w, exactly a where b = a
+                else:
+                    x = (1.0 - w) * xa + w * xb
+                record[fields.index(key)] = x * scale
+            try:
+                model.with_record(record)
+            except ValueError:
+                continue
+            return record
+        raise ValueError(f"{self!r}: no draw of {self.MAX_TRIES} passed {model.name!r}'s "
+                         f"parameter checks")
 
 
 def parse_theta(value, key: str = "theta"):
