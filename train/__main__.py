@@ -33,6 +33,9 @@ from .cli import (
 from .study import CHECKPOINTS, STUDY_BASELINES
 
 PROG = "python -m train"
+# The peak estimators argparse offers before the env is imported (tests/test_peak_table.py
+# checks them against envs.peak_estimator.PEAK_ESTIMATORS).
+PEAK_ESTIMATOR_NAMES = ("rls", "learned")
 
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
@@ -56,6 +59,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
                          "hydraulic modulator)")
     ev.add_argument("--torch-threads", type=int, default=1,
                     help="torch CPU threads of learned policies (default 1: fastest here)")
+    ev.add_argument("--peak-estimator", default=None, choices=PEAK_ESTIMATOR_NAMES,
+                    help="run every scenario with this peak estimator (config key "
+                         "peak_estimator) and write its estimation table (estimation.md, "
+                         "estimation.csv)")
     tr = sub.add_parser("train", help="train an SB3 agent on the batched core",
                         allow_abbrev=False)
     tr.add_argument("--algo", required=True, choices=list(ALGO_CLASSES))
@@ -212,7 +219,9 @@ def run(args) -> int:
 
         evaluate(args.policy, args.suite, args.out, seed=args.seed, plots=not args.no_plots,
                  videos=args.videos, action_mode=args.action_mode,
-                 torch_threads=args.torch_threads, overwrite=args.overwrite)
+                 torch_threads=args.torch_threads, overwrite=args.overwrite,
+                 env_kwargs=({"peak_estimator": args.peak_estimator}
+                             if args.peak_estimator else None))
     else:
         from .train import TRAINING_MODELS, parse_env_kwargs, train
 

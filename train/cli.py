@@ -61,7 +61,8 @@ def _paper_figures(out: Path) -> list[Path]:
 
 
 EVALUATE = Outputs(files=("run.json", "results.csv", "summary.csv", "summary.md",
-                          "observer.csv", "distance_ratio.png"), folders=("traces",))
+                          "observer.csv", "distance_ratio.png", "estimation.md",
+                          "estimation.csv"), folders=("traces",))
 OUTPUTS = {
     "train": Outputs(files=("run.json", "timing.json", "warm_start.json", "final_model.zip"),
                      folders=("checkpoints", "best", "eval", "tb")),

@@ -39,6 +39,7 @@ import envs
 from agents.controllers import CONTROLLERS, make_controller
 from agents.pretrained import as_env_policy, load_pretrained, load_sb3_model, pretrained_names
 from envs.actions import MODE_NEEDS
+from envs.batch import PEAK_INFO_KEYS
 from envs.render import Mp4Writer, frame_skip
 
 from . import check_torch_threads, progress
@@ -124,7 +125,12 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
         policy.reset()
     obs, info = env.reset(seed=seed)
     keys = ("time", "v", "omega", "slip", "mu", "mu_hat", "v_hat", "pressure", "theta")
+    if "lambda_star_hat" in info:  # a peak estimator's outputs and the truth
+        keys += PEAK_INFO_KEYS
     trace = {k: [info[k]] for k in keys}
+    records = env.unwrapped.simulator.surface_params if "lambda_star_hat" in info else None
+    if records is not None:  # each period's road record, for the estimation table
+        trace["surface"] = [records[0].copy()]
     terminated = truncated = False
     frames = EpisodeVideo(env, video, wait=encoding is None) if video else None
     state, start = None, np.ones(1, dtype=bool)  # a recurrent policy's memory, carried
@@ -135,6 +141,8 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
         obs, _, terminated, truncated, info = env.step(action)
         for k in keys:
             trace[k].append(info[k])
+        if records is not None:
+            trace["surface"].append(records[0].copy())
         if frames:
             frames.step(terminated or truncated)
     if frames and encoding is not None:
@@ -427,6 +435,14 @@ def evaluate(policies: list[str], suite: str, out: Path, seed: int = 0,
         table += ("\n\nObserver in closed loop per surface (noise-free stops on one preset), "
                   "mu_hat - mu, mean RMSE / max |error|:\n\n" + observer_table(observer))
     (out / "summary.md").write_text(table + "\n")
+    if (env_kwargs or {}).get("peak_estimator") is not None:
+        from .peak_table import evaluation_stops, write_table
+
+        lock_slip = envs.default_config()["lock_slip"]
+        write_table(evaluation_stops(scenarios, traces, lock_slip), out,
+                    f"Estimation table of {env_kwargs['peak_estimator']!r} on the "
+                    f"{suite!r} suite")
+        progress.say(f"wrote the estimation table {out / 'estimation.md'}")
     if plots:
         progress.say(f"plotting {len(scenarios) + 1} figures into {out}")
         (out / "traces").mkdir(exist_ok=True)

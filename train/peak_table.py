@@ -202,7 +202,7 @@ def add_shortfall(trace: dict, friction_model, lock_slip: float) -> dict:
     model = (make_friction_model(friction_model) if isinstance(friction_model, str)
              else friction_model)
     v, theta = trace["v"], trace["theta"]
-    records = trace.get("surface")
+    records = trace.get("surface") if isinstance(model, SurfaceFrictionModel) else None
     keys = theta[:, None] if records is None else np.column_stack([theta, records])
     peak = np.empty(v.size)
     at_hat = np.empty(v.size)
@@ -267,7 +267,7 @@ def change_period(trace: dict) -> int | None:
     """The first period on a new road: where ``theta`` or the surface record first differs
     from the reset's (None: the road did not change before the stop ended)."""
     keys = trace["theta"][:, None]
-    if trace.get("surface") is not None:
+    if trace.get("surface") is not None:  # zeros on a model without surfaces
         keys = np.column_stack([keys, trace["surface"]])
     moved = np.flatnonzero(np.any(keys != keys[0], axis=1))
     return int(moved[0]) if moved.size else None
