@@ -24,7 +24,7 @@ from .friction.base import N_SURFACE
 from .friction.potential import FrictionPotential
 from .friction.presets import SurfaceFrictionModel
 from .observation import observation_names
-from .peak_estimator import N_PEAK, PEAK_HIGH, PEAK_LOW, PEAK_NAMES
+from .peak_estimator import GRID_SIZE, N_PEAK, PEAK_HIGH, PEAK_LOW, PEAK_NAMES
 from .road import RandomSurface, RoadProfile, SurfaceProfile, piece_table
 from .simulator import Simulator
 
@@ -326,8 +326,7 @@ class BrakingBatch:
         if self.peak is None:
             raise ValueError("peak_features needs a config with a peak_estimator")
         _, mu, v = self._peak_inputs
-        k = self.peak.fit.size - peak_kernel.F_GRID
-        features = np.empty((self.n, peak_kernel.feature_width(k)))
+        features = np.empty((self.n, peak_kernel.feature_width(GRID_SIZE)))
         peak_kernel.fit_features(self._peak_state, self.peak.fit, mu, v,
                                  self.peak_values.copy(), features)
         return features
@@ -349,13 +348,12 @@ class BrakingBatch:
         """The observation of ``rows``: the entry's five entries, then the estimator's
         outputs, or under ``observation="truth"`` the true ``lambda*`` and ``mu_max``
         (standard deviation 0), clipped to the slots' bounds."""
-        out = self.observation_values
-        out[rows, :5] = self._entry_observation[rows]
         values = self.peak_values[rows]
         if self.config["observation"] == "truth":
             lam, mu = self.friction_potential()
             values = np.column_stack([lam[rows], mu[rows], np.zeros_like(lam[rows])])
-        out[rows, 5:] = np.clip(values, PEAK_LOW, PEAK_HIGH)
+        peak_kernel.fill_slots(self._entry_observation[rows], values, PEAK_LOW, PEAK_HIGH,
+                               self.observation_values[rows])
 
     def _pieces(self, profile_of, values_of, width: int) -> tuple:
         """``(rows, starts, values)`` of :func:`envs.road.pieces_now` for the cars whose

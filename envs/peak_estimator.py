@@ -73,7 +73,7 @@ class PeakEstimator:
                                  f"number > 0, got {value!r}")
         self.settings = values
         grid = np.exp(np.linspace(np.log(C2_RANGE[0]), np.log(C2_RANGE[1]), GRID_SIZE))
-        self.fit = np.concatenate([[float(values[k]) for k in pk.FIT_FIELDS], grid])
+        self.fit = pk.fit_vector(values, grid)
 
     def __repr__(self) -> str:
         changed = {k: v for k, v in self.settings.items() if FIT_DEFAULTS[k] != v}
@@ -94,7 +94,7 @@ class PeakEstimator:
     @property
     def state_width(self) -> int:
         """Floats of a car's state."""
-        return pk.state_width(self.fit.size - pk.F_GRID)
+        return pk.state_width(GRID_SIZE)
 
     def reset(self, state: np.ndarray, out: np.ndarray, i: int, mu: float) -> None:
         """Begin car ``i``'s stop: clear its state and set its outputs ``out[i]`` to the
@@ -105,7 +105,7 @@ class PeakEstimator:
     @property
     def grid(self) -> np.ndarray:
         """The fit's values of ``c2`` (``GRID_SIZE``, log-spaced over ``C2_RANGE``)."""
-        return self.fit[pk.F_GRID:].copy()
+        return self.fit[pk.F_GRID : pk.F_GRID + GRID_SIZE].copy()
 
     def coefficients(self, state: np.ndarray, i: int) -> tuple[float, float, float]:
         """``(c1, c2, c3)`` of car ``i``'s best grid point: the curve

@@ -50,7 +50,7 @@ PEAK_NAMES = ("lambda_star_hat", "mu_max_hat", "lambda_star_std")  # the outputs
 P_LAMBDA, P_MU, P_STD = range(3)
 N_PEAK = len(PEAK_NAMES)
 
-# The fit's settings vector: these fields, then the c2 grid.
+# The fit's settings vector (fit_vector): these fields, the c2 grid, its prior penalties.
 FIT_FIELDS = (
     "memory", "slip_floor", "speed_floor", "lock_slip", "slip_min", "ridge", "prior_c2",
     "prior_width", "noise_floor", "min_samples", "prior_lambda", "prior_std", "speed_scale",
@@ -61,7 +61,20 @@ FIT_FIELDS = (
  F_TIME_SCALE, F_OUTPUT_EVERY) = range(len(FIT_FIELDS))
 F_GRID = len(FIT_FIELDS)
 
-# A car's state: these entries, then five statistics per grid point (A11, A12, A22, b1, b2).
+
+def fit_vector(settings: dict, grid: np.ndarray) -> np.ndarray:
+    """The fit's settings vector: ``FIT_FIELDS`` from ``settings``, the ``K`` values of
+    ``c2`` in ``grid``, then each one's prior penalty ``ln(c2/prior_c2)^2/(2*prior_width^2)``."""
+    penalty = 0.5 * (np.log(grid / settings["prior_c2"]) / settings["prior_width"]) ** 2
+    return np.concatenate([[float(settings[k]) for k in FIT_FIELDS], grid, penalty])
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _grid_size(fit):
+    return (fit.size - F_GRID) // 2
+
+# A car's state: these entries, then five statistics of the grid points, each stored for
+# all K points in a row (A11[K], A12[K], A22[K], b1[K], b2[K]).
 STATE_FIELDS = ("slip", "yy", "weight", "time", "slip_max", "periods")
 S_SLIP, S_YY, S_W, S_TIME, S_SLIP_MAX, S_PERIODS = range(len(STATE_FIELDS))
 S_BANK = len(STATE_FIELDS)
@@ -96,35 +109,39 @@ def _due(state, i, every):
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
-def _absorb(state, fit, i, slip, mu, v, lag_gain, dt):
-    """Take one sample of car ``i`` into its statistics (module doc)."""
+def _absorb(state, fit, i, slip, mu, v, lag_gain, dt, f):
+    """Take one sample of car ``i`` into its statistics (module doc; ``f`` the
+    forgetting factor ``exp(-dt/memory)``)."""
     s = state[i, S_SLIP] + lag_gain * (slip - state[i, S_SLIP])
     state[i, S_SLIP] = s
     state[i, S_TIME] += dt
     if not (s > fit[F_SLIP_FLOOR] and v > fit[F_SPEED_FLOOR] and math.isfinite(mu)):
         return
     state[i, S_SLIP_MAX] = max(state[i, S_SLIP_MAX], s)
-    f = vexp(-dt / fit[F_MEMORY])
     state[i, S_YY] = f * state[i, S_YY] + mu * mu
     state[i, S_W] = f * state[i, S_W] + 1.0
-    k = fit.size - F_GRID
-    for j in range(k):
-        c = S_BANK + N_STATS * j
-        p1 = -vexpm1(-fit[F_GRID + j] * s)
+    k = _grid_size(fit)
+    row = state[i]
+    a11, a12, a22 = row[S_BANK : S_BANK + k], row[S_BANK + k : S_BANK + 2 * k], (
+        row[S_BANK + 2 * k : S_BANK + 3 * k])
+    b1, b2 = row[S_BANK + 3 * k : S_BANK + 4 * k], row[S_BANK + 4 * k : S_BANK + 5 * k]
+    grid = fit[F_GRID : F_GRID + k]
+    for j in range(k):  # contiguous statistics: the loop vectorises
+        p1 = -vexpm1(-grid[j] * s)
         p2 = -s
-        state[i, c] = f * state[i, c] + p1 * p1
-        state[i, c + 1] = f * state[i, c + 1] + p1 * p2
-        state[i, c + 2] = f * state[i, c + 2] + p2 * p2
-        state[i, c + 3] = f * state[i, c + 3] + p1 * mu
-        state[i, c + 4] = f * state[i, c + 4] + p2 * mu
+        a11[j] = f * a11[j] + p1 * p1
+        a12[j] = f * a12[j] + p1 * p2
+        a22[j] = f * a22[j] + p2 * p2
+        b1[j] = f * b1[j] + p1 * mu
+        b2[j] = f * b2[j] + p2 * mu
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
 def _grid_fit(state, fit, i, j):
     """``(c1, c3, residual)`` of grid point ``j``'s fit for car ``i``."""
-    c = S_BANK + N_STATS * j
-    a11, a12, a22 = state[i, c], state[i, c + 1], state[i, c + 2]
-    b1, b2 = state[i, c + 3], state[i, c + 4]
+    k = _grid_size(fit)
+    a11, a12, a22 = state[i, S_BANK + j], state[i, S_BANK + k + j], state[i, S_BANK + 2 * k + j]
+    b1, b2 = state[i, S_BANK + 3 * k + j], state[i, S_BANK + 4 * k + j]
     r11, r22 = a11 + fit[F_RIDGE], a22 + fit[F_RIDGE]
     det = r11 * r22 - a12 * a12
     c1 = (r22 * b1 - a12 * b2) / det
@@ -138,7 +155,7 @@ def _grid_fit(state, fit, i, j):
 def best_fit(state, fit, i):
     """``(c1, c2, c3, residual)`` of car ``i``'s grid point of the smallest residual."""
     best, c1_best, c2_best, c3_best = 1e300, 0.0, 0.0, 0.0
-    for j in range(fit.size - F_GRID):
+    for j in range(_grid_size(fit)):
         c1, c3, resid = _grid_fit(state, fit, i, j)
         if resid < best:
             best, c1_best, c2_best, c3_best = resid, c1, fit[F_GRID + j], c3
@@ -160,26 +177,29 @@ def curve_peak(c1, c2, c3, slip_min, lock_slip):
 @nb.njit(cache=True, _nrt=False, inline="always")
 def _posterior(state, fit, i, weights, peaks):
     """The posterior weights of the grid for car ``i`` (normalised, into ``weights``) and
-    the averaged ``(lambda, mu, std)`` (module doc); ``peaks[2, K]`` is scratch."""
-    k = fit.size - F_GRID
+    the averaged ``(lambda, mu, std)`` (module doc; a grid point of weight below 1e-9 of
+    the total is left out); ``peaks[2, K]`` is scratch."""
+    k = _grid_size(fit)
     best = 1e300
     for j in range(k):
         c1, c3, resid = _grid_fit(state, fit, i, j)
-        c2 = fit[F_GRID + j]
-        prior = vlog(c2 / fit[F_PRIOR_C2]) / fit[F_PRIOR_WIDTH]
         weights[j] = resid
-        peaks[0, j], peaks[1, j] = curve_peak(c1, c2, c3, fit[F_SLIP_MIN], fit[F_LOCK])
-        peaks[2, j] = 0.5 * prior * prior
+        peaks[0, j], peaks[1, j] = c1, c3
         best = min(best, resid)
     sigma2 = max(best / max(state[i, S_W] - 3.0, 1.0), fit[F_NOISE_FLOOR] ** 2)
-    total = lam_sum = mu_sum = lam2_sum = 0.0
+    total = 0.0
     for j in range(k):
-        w = vexp(-(weights[j] - best) / (2.0 * sigma2) - peaks[2, j])
-        weights[j] = w
-        total += w
-        lam_sum += w * peaks[0, j]
-        mu_sum += w * peaks[1, j]
-        lam2_sum += w * peaks[0, j] * peaks[0, j]
+        weights[j] = vexp(-(weights[j] - best) / (2.0 * sigma2) - fit[F_GRID + k + j])
+        total += weights[j]
+    lam_sum = mu_sum = lam2_sum = 0.0
+    for j in range(k):  # the peaks of the grid points that carry weight
+        w = weights[j]
+        if w > 1e-9 * total:
+            lam, mu = curve_peak(peaks[0, j], fit[F_GRID + j], peaks[1, j], fit[F_SLIP_MIN],
+                                 fit[F_LOCK])
+            lam_sum += w * lam
+            mu_sum += w * mu
+            lam2_sum += w * lam * lam
     for j in range(k):
         weights[j] /= total
     lam = lam_sum / total
@@ -207,11 +227,12 @@ def rls_update(state, fit, slip, mu, v, lag_gain, dt, out, lo, hi):
     """One control period of the fit for cars ``[lo, hi)``: absorb each car's sample
     ``(slip[i], mu[i])`` at speed ``v[i]`` [m/s] (``lag_gain[i]``: the slip's lag, module
     doc; ``dt`` [s] the period), then write its ``PEAK_NAMES`` to ``out[i]``."""
-    weights = np.empty(fit.size - F_GRID)
-    peaks = np.empty((3, weights.size))
+    weights = np.empty(_grid_size(fit))
+    peaks = np.empty((2, weights.size))
     every = fit[F_OUTPUT_EVERY]
+    f = vexp(-dt / fit[F_MEMORY])
     for i in range(lo, hi):
-        _absorb(state, fit, i, slip[i], mu[i], v[i], lag_gain[i], dt)
+        _absorb(state, fit, i, slip[i], mu[i], v[i], lag_gain[i], dt, f)
         if _due(state, i, every):
             _fit_outputs(state, fit, i, mu[i], weights, peaks, out)
 
@@ -238,8 +259,8 @@ def fit_features(state, fit, mu, v, out, features):
     """The learned correction's inputs of every car (``features[n, feature_width(K)]``)
     from the fit's state after its update this period (``out``: its outputs); the
     training data of the network."""
-    weights = np.empty(fit.size - F_GRID)
-    peaks = np.empty((3, weights.size))
+    weights = np.empty(_grid_size(fit))
+    peaks = np.empty((2, weights.size))
     for i in range(state.shape[0]):
         _fit_outputs(state, fit, i, mu[i], weights, peaks, out)
         _features(state, fit, i, mu[i], v[i], weights, out, features[i])
@@ -261,16 +282,17 @@ def learned_update(state, fit, slip, mu, v, lag_gain, dt, net, out, lo, hi):
     b3)`` maps each car's standardised features ``(x - x_mean)/x_scale`` to
     ``(lambda_star_hat, mu_max_hat)``, kept in ``[slip_min, lock_slip]`` and ``>= 0``."""
     x_mean, x_scale, w1, b1, w2, b2, w3, b3 = net
-    k = fit.size - F_GRID
+    k = _grid_size(fit)
     weights = np.empty(k)
-    peaks = np.empty((3, k))
+    peaks = np.empty((2, k))
     every = fit[F_OUTPUT_EVERY]
+    f = vexp(-dt / fit[F_MEMORY])
     x = np.empty(k + N_FIT_FEATURES)
     h1 = np.empty(w1.shape[0])
     h2 = np.empty(w2.shape[0])
     y = np.empty(w3.shape[0])
     for i in range(lo, hi):
-        _absorb(state, fit, i, slip[i], mu[i], v[i], lag_gain[i], dt)
+        _absorb(state, fit, i, slip[i], mu[i], v[i], lag_gain[i], dt, f)
         if not _due(state, i, every):
             continue
         _fit_outputs(state, fit, i, mu[i], weights, peaks, out)
@@ -282,3 +304,14 @@ def learned_update(state, fit, slip, mu, v, lag_gain, dt, net, out, lo, hi):
         _dense(w3, b3, h2, y, 0)
         out[i, P_LAMBDA] = min(max(y[0], fit[F_SLIP_MIN]), fit[F_LOCK])
         out[i, P_MU] = max(y[1], 0.0)
+
+
+@nb.njit(cache=True, _nrt=False)
+def fill_slots(entry_observation, values, low, high, observation):
+    """``observation[:, :5]`` from the period's ``entry_observation`` and the slots
+    ``observation[:, 5:]`` from ``values`` clipped to ``[low, high]`` (float32)."""
+    for i in range(observation.shape[0]):
+        for k in range(entry_observation.shape[1]):
+            observation[i, k] = entry_observation[i, k]
+        for k in range(values.shape[1]):
+            observation[i, 5 + k] = min(max(values[i, k], low[k]), high[k])
