@@ -1,5 +1,5 @@
-"""``python -m train {demo,evaluate,train,sweep,study,ship,paper} ...``: the project's
-experiment commands.
+"""``python -m train {demo,evaluate,train,sweep,study,ship,paper,peak-estimator} ...``:
+the project's experiment commands.
 
 Each command checks its ``--out`` (``ship``: its ``--name``) and the installed extras
 first (:mod:`train.cli`), before it imports the env (numba), torch or Ray: a non-empty
@@ -151,6 +151,17 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     pa.add_argument("--quick", action="store_true", help="one model, theta = 1, 1 s")
     pa.add_argument("--seed", type=int, default=0, help="seed of the noisy run")
     pa.add_argument("--models", nargs="+", help="friction models (default: the seed's three)")
+    pe = sub.add_parser("peak-estimator", help="train the learned peak estimator's network "
+                        "on randomised roads (envs/peak_weights/)", allow_abbrev=False)
+    pe.add_argument("--out", type=Path, required=True,
+                    help="output folder (refused when not empty, unless --overwrite)")
+    pe.add_argument("--overwrite", action="store_true", help=overwrite_help("peak-estimator"))
+    pe.add_argument("--held-out", action="store_true",
+                    help="train without Burckhardt's dry_cobblestone and snow and without "
+                         "magic_formula, and score it on them")
+    pe.add_argument("--stops", type=int, default=1000, help="stops of data (default 1000)")
+    pe.add_argument("--steps", type=int, default=4000, help="Adam steps (default 4000)")
+    pe.add_argument("--seed", type=int, default=0, help="seed of the data and the training")
     return parser, dict(sub.choices)
 
 
@@ -222,6 +233,12 @@ def run(args) -> int:
                  torch_threads=args.torch_threads, overwrite=args.overwrite,
                  env_kwargs=({"peak_estimator": args.peak_estimator}
                              if args.peak_estimator else None))
+    elif args.command == "peak-estimator":
+        from .peak_training import train_peak_estimator
+
+        path = train_peak_estimator(args.out, held_out=args.held_out, stops=args.stops,
+                                    seed=args.seed, steps=args.steps)
+        print(f"saved {path}")
     else:
         from .train import TRAINING_MODELS, parse_env_kwargs, train
 
@@ -272,6 +289,9 @@ def interrupted(args, parsers: dict, err: KeyboardInterrupt) -> str:
     if args.command == "sweep":
         return (f"interrupted: continue the sweep with: {PROG} sweep --out "
                 f"{shlex.quote(str(args.out))} --resume")
+    if args.command == "peak-estimator":
+        return (f"interrupted: {args.out}/data.npz holds the collected data once its "
+                "collection has finished")
     if args.command in ("evaluate", "study"):
         return f"interrupted: {args.out}/results.csv holds the episodes finished so far"
     if args.command == "ship":

@@ -74,6 +74,8 @@ OUTPUTS = {
                      folders=("runs", "trials", "ray")),
     "study": Outputs(files=(*EVALUATE.files, "seeds.json", "seeds.md"),
                      folders=EVALUATE.folders),
+    "peak-estimator": Outputs(files=("run.json", "data.npz", "held_out_data.npz",
+                                     "learned.npz", "learned_held_out.npz", "metrics.json")),
 }
 # what a sweep whose start failed before Ray Tune ran leaves (no ray/tune): reused
 SWEEP_UNSTARTED = ("sweep.yml", "sweep.json", "ray")
