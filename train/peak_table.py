@@ -376,24 +376,14 @@ def _noise_label(noise: float) -> str:
 
 
 def markdown(rows: list[dict], summary: list[dict], changes: list[dict], title: str) -> str:
-    """The tables: per noise level and metric, rows model/road/controller, columns the
-    windows, cells ``rmse / worst``; the peaked summary against the targets; the
-    re-convergence times."""
+    """The tables: the peaked summary against the targets; the re-convergence times; per
+    noise level and metric, rows model/road/controller, columns the windows, cells
+    ``rmse / worst``."""
     lines = [f"# {title}", ""]
     cell = {(r["omega_noise"], r["friction_model"], r["road"], r["controller"], r["window"],
              r["metric"]): _cell(r["rmse"], r["worst"]) for r in rows}
     groups = list(dict.fromkeys((r["omega_noise"], r["friction_model"], r["road"],
                                  r["controller"]) for r in rows))
-    for noise in sorted({g[0] for g in groups}):
-        for m in METRICS:
-            lines += [f"## {_noise_label(noise)}: {METRIC_TITLES[m]}, RMSE / worst |.|", "",
-                      "| model | road | controller | " + " | ".join(WINDOWS) + " |",
-                      "|" + "---|" * (3 + len(WINDOWS))]
-            for g in groups:
-                if g[0] == noise:
-                    lines.append(f"| {g[1]} | {g[2]} | {g[3]} | "
-                                 + " | ".join(cell[(*g, w, m)] for w in WINDOWS) + " |")
-            lines.append("")
     if summary:
         lines += ["## Peaked cases against the targets", "",
                   "Pooled over every surface preset but ice, pseudo-static LuGre and the "
@@ -434,6 +424,16 @@ def markdown(rows: list[dict], summary: list[dict], changes: list[dict], title: 
                          f"{_noise_label(c['omega_noise'])} | {c['controller']} | {at} | "
                          f"{rc} |")
         lines.append("")
+    for noise in sorted({g[0] for g in groups}):
+        for m in METRICS:
+            lines += [f"## {_noise_label(noise)}: {METRIC_TITLES[m]}, RMSE / worst |.|", "",
+                      "| model | road | controller | " + " | ".join(WINDOWS) + " |",
+                      "|" + "---|" * (3 + len(WINDOWS))]
+            for g in groups:
+                if g[0] == noise:
+                    lines.append(f"| {g[1]} | {g[2]} | {g[3]} | "
+                                 + " | ".join(cell[(*g, w, m)] for w in WINDOWS) + " |")
+            lines.append("")
     return "\n".join(lines)
 
 
