@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
+from envs.observation import OBSERVATION_NAMES
+
 
 class ObservationScale:
     """A fixed affine map of the observation, ``(obs - center)/scale``, so that every entry
@@ -88,16 +90,37 @@ class ObservationHistory:
 @dataclass(frozen=True)
 class Inputs:
     """What the network sees of the observation (module doc): the scaling ``scale``
-    (None: the observation as it is) and the ``history`` (1: the observation alone)."""
+    (None: the observation as it is) and the ``history`` (1: the observation alone), of
+    the env observation named ``names`` (default: the five entries,
+    :data:`envs.observation.OBSERVATION_NAMES`), which the env config keys ``env_kwargs``
+    (a tuple of ``(key, value)`` pairs, for example ``(("peak_estimator", "rls"),)``)
+    give."""
 
     scale: ObservationScale | None = None
     history: int = 1
+    names: tuple[str, ...] = OBSERVATION_NAMES
+    env_kwargs: tuple = ()
 
     def __post_init__(self) -> None:
         if self.scale is not None and not isinstance(self.scale, ObservationScale):
             raise ValueError(f"inputs scale must be an ObservationScale or None, got "
                              f"{self.scale!r}")
         ObservationHistory(self.history)  # validates
+        if self.scale is not None and self.scale.center.shape != (len(self.names),):
+            raise ValueError(f"inputs scale has {self.scale.center.size} entries for an "
+                             f"observation of {len(self.names)} ({list(self.names)})")
+
+    def check(self, obs: np.ndarray, names=None) -> None:
+        """A ``ValueError`` in one line unless ``obs`` (N, dim) has this observation's
+        width (and, given, the env's ``names`` are these)."""
+        if obs.shape[-1] != len(self.names) or (names is not None
+                                                and tuple(names) != self.names):
+            got = (f"{obs.shape[-1]} entries" if names is None
+                   else f"the entries {list(names)}")
+            need = ", ".join(f"{k}={v!r}" for k, v in self.env_kwargs) or "the default config"
+            raise ValueError(f"the policy was trained on the observation {list(self.names)} "
+                             f"({len(self.names)} entries), got {got}: make its env with "
+                             f"{need}")
 
     def scaled(self, obs: np.ndarray) -> np.ndarray:
         """``obs`` mapped by the scaling, or unchanged when there is none."""
@@ -116,10 +139,17 @@ class Inputs:
                           np.concatenate([high, spread, bound]), dtype=np.float32)
 
     def to_dict(self) -> dict:
-        return {"scale": None if self.scale is None else self.scale.to_dict(),
-                "history": self.history}
+        """The saved record; ``names`` and ``env_kwargs`` only when not the defaults."""
+        out = {"scale": None if self.scale is None else self.scale.to_dict(),
+               "history": self.history}
+        if self.names != OBSERVATION_NAMES or self.env_kwargs:
+            out["names"] = list(self.names)
+            out["env_kwargs"] = dict(self.env_kwargs)
+        return out
 
     @classmethod
     def from_dict(cls, data: dict) -> Inputs:
         scale = data["scale"]
-        return cls(None if scale is None else ObservationScale(**scale), data["history"])
+        return cls(None if scale is None else ObservationScale(**scale), data["history"],
+                   tuple(data.get("names", OBSERVATION_NAMES)),
+                   tuple(data.get("env_kwargs", {}).items()))

@@ -18,6 +18,9 @@ class LearnedPolicy:
     and by :meth:`reset`."""
 
     def __init__(self, model, interface: AgentInterface, env=None) -> None:
+        names = getattr(getattr(env, "unwrapped", env), "observation_names", None)
+        if names is not None:
+            interface.inputs.check(np.zeros((1, len(names))), names)
         self.model = model
         self.interface = interface
         self._memory = InterfaceMemory(interface)
@@ -29,6 +32,11 @@ class LearnedPolicy:
         return self.interface.adapter.action_mode
 
     @property
+    def env_kwargs(self) -> dict:
+        """The env config keys its observation needs (``{"peak_estimator": "rls"}``)."""
+        return dict(self.interface.inputs.env_kwargs)
+
+    @property
     def has_memory(self) -> bool:
         """Whether the action depends on earlier observations of the stop."""
         return self.interface.has_memory
@@ -38,10 +46,12 @@ class LearnedPolicy:
         self._episodes.forget()
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        """SB3's ``predict``: the env's actions for ``observation`` (shape (5,) or (N, 5)),
-        and the model's ``state``."""
+        """SB3's ``predict``: the env's actions for ``observation`` (shape (dim,) or (N,
+        dim), ``dim`` the entries it was trained on: 5, or 8 with a peak estimator; a
+        ``ValueError`` says which env config gives them), and the model's ``state``."""
         obs = np.asarray(observation, dtype=np.float32)
         rows = obs.reshape(-1, obs.shape[-1])
+        self.interface.inputs.check(rows)
         starts = self._episodes(rows, episode_start, required=self.has_memory)
         seen, _ = self._memory.observe(rows, starts)
         action, state = self.model.predict(seen, state=state, episode_start=starts,

@@ -59,6 +59,7 @@ from agents.pretrained import sb3_algorithm, sb3_class
 from agents.sb3_vec_env import BrakingVecEnv
 from envs.config import CAR_KEYS, resolve_config
 from envs.friction import FRICTION_MODELS, SEED_MODELS, SURFACE_MODELS
+from envs.observation import observation_names
 
 from . import ALGO_CLASSES, check_torch_threads, progress
 from .checkpoints import (
@@ -141,14 +142,19 @@ def measure_obs_scale(groups: list[dict], n_envs: int, seed: int,
     return ObservationScale.measure(np.stack(seen))
 
 
+# The env config keys that shape the observation: a policy's interface records them.
+OBSERVATION_KEYS = ("observation", "peak_estimator")
+
+
 def agent_interface(keys: dict | None, groups: list[dict], n_envs: int, seed: int,
                     saved=None) -> AgentInterface | None:
     """The agent interface of the hyperparameter file's ``interface`` mapping, as
     :func:`train.spec.load_spec` checked it (None: the SB3 model acts on the env
     directly): the adapter its ``kind`` names
     (:data:`agents.adapters.ADAPTERS`), built from the kind's keys for the training
-    groups' env config, and the inputs: ``history``, and with ``scale_observations`` the
-    scaling :func:`measure_obs_scale` measures. A resumed model keeps the interface it was
+    groups' env config, and the inputs: ``history``, with ``scale_observations`` the
+    scaling :func:`measure_obs_scale` measures, and the observation's names with the
+    ``OBSERVATION_KEYS`` of the groups' config that give them. A resumed model keeps the interface it was
     trained with (``saved``), its scaling included."""
     if keys is None:
         return None
@@ -161,7 +167,10 @@ def agent_interface(keys: dict | None, groups: list[dict], n_envs: int, seed: in
     if stored is not None:
         return stored
     scale = measure_obs_scale(groups, n_envs, seed) if scale_obs else None
-    return AgentInterface(Inputs(scale, history), adapter)
+    config = resolve_config(groups[0])
+    names = observation_names(config["observation"], config["peak_estimator"])
+    needs = tuple((k, groups[0][k]) for k in OBSERVATION_KEYS if k in groups[0])
+    return AgentInterface(Inputs(scale, history, names, needs), adapter)
 
 
 def steps_to_run(model, steps: int) -> tuple[int | None, int]:
