@@ -1,18 +1,21 @@
 """Classical ABS controllers with the interface of an SB3 policy.
 
 Every controller has ``predict(observation, state=None, episode_start=None,
-deterministic=True) -> (actions, state)`` and works on one observation (shape (5,)) or a
-batch (shape (N, 5)); internal memory (integrators, phases) is per row and belongs to
-one stop: it is cleared where a row's stop begins, which the controller learns from the
-env it was made for or from ``episode_start`` (:mod:`agents.episodes`), and by
-:meth:`reset`. So one controller reused over stops in a plain Gymnasium loop acts on each
-as a fresh one. They are made by name with :func:`agents.make_controller`, for an env or
-for its resolved config mapping (:func:`envs.config.resolve_config`: a controller inside
-an agent interface, :mod:`agents.adapters`, has no env). A controller that needs the truth
-(the oracles) reads it from the environment it was made with, never from the observation.
+deterministic=True) -> (actions, state)`` and works on one observation (shape (5,), or
+(8,) with a peak estimator) or a batch (shape (N, 5) or (N, 8)); internal memory
+(integrators, phases) is per row and belongs to one stop: it is cleared where a row's stop
+begins, which the controller learns from the env it was made for or from
+``episode_start`` (:mod:`agents.episodes`), and by :meth:`reset`. So one controller
+reused over stops in a plain Gymnasium loop acts on each as a fresh one. They are made by
+name with :func:`agents.make_controller`, for an env or for its resolved config mapping
+(:func:`envs.config.resolve_config`: a controller inside an agent interface,
+:mod:`agents.adapters`, has no env). A controller that needs the truth (the oracles)
+reads it from the environment it was made with, never from the observation.
 
 Observation entries (``envs.observation.OBSERVATION_NAMES``): 0 wheel speed ``r*omega/v_scale``,
-1 ``mu_hat``, 2 ``v_hat/v_scale``, 3 ``slip_hat``, 4 applied pressure ``/p_max``.
+1 ``mu_hat``, 2 ``v_hat/v_scale``, 3 ``slip_hat``, 4 applied pressure ``/p_max``; with the
+config key ``peak_estimator`` also 5 ``lambda_star_hat``, 6 ``mu_max_hat``, 7
+``lambda_star_std`` (read by :class:`PeakEstimateTracking` only).
 """
 
 from __future__ import annotations
@@ -22,7 +25,14 @@ from collections.abc import Mapping
 import numpy as np
 
 from envs.actions import VALVE_BUILD, VALVE_DUMP, VALVE_HOLD, action_for_pressure
-from envs.control_period import OBS_MU_HAT, OBS_PRESSURE, OBS_SLIP_HAT, OBS_WHEEL
+from envs.control_period import (
+    OBS_LAMBDA_STAR_HAT,
+    OBS_LAMBDA_STAR_STD,
+    OBS_MU_HAT,
+    OBS_PRESSURE,
+    OBS_SLIP_HAT,
+    OBS_WHEEL,
+)
 from envs.friction import SurfaceFrictionModel
 from envs.params import VehicleParams
 
@@ -283,6 +293,96 @@ class PeakTrackingOracle(SlipTracking):
         return super().pressure(obs)
 
 
+class PeakEstimateTracking(SlipTracking):
+    """:class:`SlipTracking` of ``slip_hat`` to the peak slip estimated online by the env's
+    peak estimator (config key ``peak_estimator``, :mod:`envs.peak_estimator`), read from
+    the observation alone (slots ``OBS_LAMBDA_STAR_HAT`` and ``OBS_LAMBDA_STAR_STD``;
+    under ``observation="truth"`` the true ``lambda*`` and 0). Per car and control period
+    (``dt`` = ``control_dt`` [s])::
+
+        margin  = base_margin + std_gain*lambda_star_std                  [-]
+        wanted  = clip(lambda_star_hat - margin, S_MIN, lock_slip - lock_margin)
+        target  = min(wanted, START)                      at the stop's first period
+        target += clip(wanted - target, -target_rate*dt, target_rate*dt)  every period
+
+    and the PI of :class:`SlipTracking` (feed-forward ``r*mu_hat*Fn/kb``, ``kp``, ``ki``)
+    tracks ``target + dither*sin(2*pi*k*dt/dither_period)`` (``k`` the periods since the
+    stop's start). The margin keeps the target on the stable side of the peak by more where
+    the estimate is uncertain; the rate limit and the start below ``START`` (0.2, the
+    slip-tracking baseline's target) keep the PI from overshooting into lock-up on a jump
+    of the estimate, as in :class:`PeakTrackingOracle`; ``lock_margin`` keeps the target
+    below the lock threshold by the oracle's ``slip_margin``. The dither excites the
+    estimator: a slip held still gives its fit samples at one slip only, and the rise of
+    ``mu`` as the speed falls then reads as a peak at or below the held slip, which the
+    target follows down.
+
+    Defaults, tuned on 17 stops that neither evaluation suite has (every surface preset
+    from 27 m/s; the seed models at theta 1.5 and 3 from 32 m/s; ``benchmarks/
+    peak_control.py --tune``), with ``peak_estimator="rls"``: ``base_margin = 0``,
+    ``std_gain = 0`` (the fit's ``lambda_star_std`` is small while it is wrong, and
+    grows with the dither: a gain of 0.5 or more lengthened the stops), ``target_rate =
+    2 /s``, ``dither = 0.019`` over ``dither_period = 0.8 s`` (mean gap to the oracle
+    0.81 %, against 2.4 % without the dither), ``lock_margin = 0.05``, ``kp = 4000``,
+    ``ki = 40000`` (:class:`SlipTracking`'s).
+    """
+
+    S_MIN = PeakTrackingOracle.S_MIN
+    START = PeakTrackingOracle.START
+
+    def __init__(self, env, base_margin: float = 0.0, std_gain: float = 0.0,
+                 target_rate: float = 2.0, lock_margin: float = 0.05, dither: float = 0.019,
+                 dither_period: float = 0.8, kp: float = 4000.0, ki: float = 40000.0) -> None:
+        config = _env_config(env)
+        if config.get("peak_estimator") is None:
+            raise ValueError("PeakEstimateTracking reads the peak estimate of the observation: "
+                             "set the env's config key peak_estimator (e.g. 'rls'), got None")
+        lock_slip = config["lock_slip"]
+        checks = (("base_margin", base_margin, -lock_slip < base_margin < lock_slip,
+                   "in (-lock_slip, lock_slip)"),
+                  ("std_gain", std_gain, std_gain >= 0, ">= 0"),
+                  ("target_rate", target_rate, target_rate > 0, "> 0"),
+                  ("lock_margin", lock_margin, 0 <= lock_margin < lock_slip - self.S_MIN,
+                   f"in [0, lock_slip - {self.S_MIN})"),
+                  ("dither", dither, 0 <= dither < self.S_MIN, f"in [0, {self.S_MIN})"),
+                  ("dither_period", dither_period, dither_period > 0, "> 0"))
+        for name, value, ok, allowed in checks:
+            if not (np.isfinite(value) and ok):
+                raise ValueError(f"PeakEstimateTracking.{name} must be {allowed}, got {value!r}")
+        super().__init__(env, target_slip=self.START, kp=kp, ki=ki)
+        self.base_margin, self.std_gain = float(base_margin), float(std_gain)
+        self.target_rate, self.lock_margin = float(target_rate), float(lock_margin)
+        self.s_max = lock_slip - self.lock_margin
+        self.dither = float(dither)
+        self.dither_step = 2.0 * np.pi * self.dt / dither_period  # [rad per period]
+
+    def wanted_slip(self, obs: np.ndarray) -> np.ndarray:
+        """``clip(lambda_star_hat - base_margin - std_gain*lambda_star_std, S_MIN, s_max)``
+        [-] per row of ``obs`` (N, 8)."""
+        if obs.shape[1] <= OBS_LAMBDA_STAR_STD:
+            raise ValueError(f"PeakEstimateTracking needs observations with the peak slots "
+                             f"(8 entries), got {obs.shape[1]}: set peak_estimator")
+        margin = self.base_margin + self.std_gain * obs[:, OBS_LAMBDA_STAR_STD]
+        return np.clip(obs[:, OBS_LAMBDA_STAR_HAT] - margin, self.S_MIN, self.s_max)
+
+    @property
+    def target(self) -> np.ndarray:
+        """Every row's slip target before the dither [-]."""
+        return self._memory["target"]
+
+    def pressure(self, obs):
+        wanted = self.wanted_slip(obs)
+        n = obs.shape[0]
+        target, count = self._rows("target", n, np.nan), self._rows("count", n, np.nan)
+        fresh = np.isnan(target)
+        target[fresh] = np.minimum(wanted[fresh], self.START)
+        count[fresh] = 0.0
+        step = self.target_rate * self.dt
+        target += np.clip(wanted - target, -step, step)
+        count += 1.0
+        self.target_slip = target + self.dither * np.sin(self.dither_step * count)
+        return super().pressure(obs)
+
+
 class PeakSeeking(SlipTracking):
     """Adaptive slip control on the observation alone: lock-in extremum seeking. The slip
     target carries a sinusoidal dither; the responses of ``slip_hat`` and ``mu_hat`` at
@@ -516,12 +616,14 @@ CONTROLLERS = {
     "rule_based": RuleBasedABS,
     "peak_tracking_oracle": PeakTrackingOracle,
     "peak_seeking": PeakSeeking,
+    "peak_estimate_tracking": PeakEstimateTracking,
 }
 
 
 def make_controller(name: str, env, **params) -> Controller:
     """A controller by name (``CONTROLLERS``: ``slip_tracking``, ``slip_tracking_oracle``,
-    ``full_pressure``, ``rule_based``, ``peak_tracking_oracle``, ``peak_seeking``) for
+    ``full_pressure``, ``rule_based``, ``peak_tracking_oracle``, ``peak_seeking``,
+    ``peak_estimate_tracking``: needs the config key ``peak_estimator``) for
     ``env`` (single, vector or SB3 adapter, or a resolved config mapping), acting in the
     env's action mode."""
     try:

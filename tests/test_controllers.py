@@ -19,7 +19,8 @@ from train.scenarios import NOISE_OBSERVER, Scenario, ideal_distance, locked_ide
 def test_names_and_errors():
     env = gym.make(ENV_ID)
     assert set(CONTROLLERS) == {"slip_tracking", "slip_tracking_oracle", "full_pressure",
-                                "rule_based", "peak_tracking_oracle", "peak_seeking"}
+                                "rule_based", "peak_tracking_oracle", "peak_seeking",
+                                "peak_estimate_tracking"}
     with pytest.raises(ValueError, match="unknown controller 'pid'"):
         make_controller("pid", env)
     with pytest.raises(ValueError, match="target_slip out of range"):
@@ -27,14 +28,17 @@ def test_names_and_errors():
 
 
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))
-def test_predict_has_the_sb3_signature_on_single_and_vector_envs(name):
-    env = gym.make(ENV_ID)
+@pytest.mark.parametrize("config", [{}, {"peak_estimator": "rls"}])
+def test_predict_has_the_sb3_signature_on_single_and_vector_envs(name, config):
+    if name == "peak_estimate_tracking" and not config:
+        pytest.skip("needs the peak slots of the observation")
+    env = gym.make(ENV_ID, **config)
     obs, _ = env.reset(seed=0)
     ctl = make_controller(name, env)
     action, state = ctl.predict(obs, state=None, episode_start=None, deterministic=True)
     assert action.shape == (1,) and action.dtype == np.float32 and state is None
     assert env.action_space.contains(action)
-    venv = gym.make_vec(ENV_ID, num_envs=3)
+    venv = gym.make_vec(ENV_ID, num_envs=3, **config)
     obs, _ = venv.reset(seed=0)
     ctl = make_controller(name, venv)
     actions, _ = ctl.predict(obs, episode_start=np.ones(3, bool))

@@ -53,8 +53,8 @@ def _reused_and_fresh(make_policy, config: dict):
     return runs, fresh
 
 
-POLICIES = [(name, {}, lambda env, name=name: make_controller(name, env))
-            for name in CONTROLLERS]
+POLICIES = [(name, {"peak_estimator": "rls"} if name == "peak_estimate_tracking" else {},
+             lambda env, name=name: make_controller(name, env)) for name in CONTROLLERS]
 POLICIES += [("rule_based valves", VALVES, lambda env: make_controller("rule_based", env)),
              ("peak_seeking valves", VALVES, lambda env: make_controller("peak_seeking", env)),
              ("shipped ppo", {}, lambda env: load_pretrained("ppo", env=env)),
