@@ -49,6 +49,7 @@ FIT_DEFAULTS = {
     "speed_scale": 40.0,  # [m/s] the learned correction's speed scale
     "time_scale": 3.0,  # [s] the learned correction's time since the onset, capped
     "output_every": 4.0,  # periods between renewals of the outputs
+    "reach": 0.05,  # [-] lambda* at most this far beyond the largest slip met
 }
 GRID_SIZE = 12
 C2_RANGE = (3.0, 300.0)

@@ -18,8 +18,13 @@ the estimate holds. The ``K`` fits are averaged with the weights of a posterior 
 grid, ``w_j ~ exp(-(r_j - r_min)/(2*sigma^2) - ln(c2_j/prior_c2)^2/(2*prior_width^2))``,
 ``sigma^2 = max(r_min/(W - 3), noise_floor^2)``; each fit's peak is in closed form::
 
-    lambda_j = ln(c1*c2/c3)/c2  in [slip_min, lock_slip]  (lock_slip when c3 <= 0 or c1*c2 <= c3)
-    mu_j     = c1*(1 - exp(-c2*lambda_j)) - c3*lambda_j
+    lambda_j = ln(c1*c2/c3)/c2  in [slip_min, top]  (top when c3 <= 0 or c1*c2 <= c3)
+    mu_j     = c1*(1 - exp(-c2*lambda_j)) - c3*lambda_j,    top = min(lock_slip, s_max + reach)
+
+``s_max`` the largest (lagged) slip met in the stop: the fit does not place the peak
+more than ``reach`` beyond the slips it has seen, where the curve is extrapolation; a
+controller that tracks the estimate then climbs towards a peak beyond them by at most
+``reach`` at a time.
 
 and the outputs are ``lambda_star_hat = sum w_j*lambda_j``, ``mu_max_hat = sum w_j*mu_j``
 and ``lambda_star_std``, the posterior standard deviation of ``lambda_j``. Before
@@ -54,11 +59,11 @@ N_PEAK = len(PEAK_NAMES)
 FIT_FIELDS = (
     "memory", "slip_floor", "speed_floor", "lock_slip", "slip_min", "ridge", "prior_c2",
     "prior_width", "noise_floor", "min_samples", "prior_lambda", "prior_std", "speed_scale",
-    "time_scale", "output_every",
+    "time_scale", "output_every", "reach",
 )
 (F_MEMORY, F_SLIP_FLOOR, F_SPEED_FLOOR, F_LOCK, F_SLIP_MIN, F_RIDGE, F_PRIOR_C2,
  F_PRIOR_WIDTH, F_NOISE_FLOOR, F_MIN_SAMPLES, F_PRIOR_LAMBDA, F_PRIOR_STD, F_SPEED_SCALE,
- F_TIME_SCALE, F_OUTPUT_EVERY) = range(len(FIT_FIELDS))
+ F_TIME_SCALE, F_OUTPUT_EVERY, F_REACH) = range(len(FIT_FIELDS))
 F_GRID = len(FIT_FIELDS)
 
 
@@ -192,11 +197,12 @@ def _posterior(state, fit, i, weights, peaks):
         weights[j] = vexp(-(weights[j] - best) / (2.0 * sigma2) - fit[F_GRID + k + j])
         total += weights[j]
     lam_sum = mu_sum = lam2_sum = 0.0
+    top = min(fit[F_LOCK], state[i, S_SLIP_MAX] + fit[F_REACH])
     for j in range(k):  # the peaks of the grid points that carry weight
         w = weights[j]
         if w > 1e-9 * total:
             lam, mu = curve_peak(peaks[0, j], fit[F_GRID + j], peaks[1, j], fit[F_SLIP_MIN],
-                                 fit[F_LOCK])
+                                 top)
             lam_sum += w * lam
             mu_sum += w * mu
             lam2_sum += w * lam * lam
