@@ -30,27 +30,33 @@ PEAK_LOW = np.zeros(N_PEAK, dtype=np.float32)  # the slots' bounds in the observ
 PEAK_HIGH = np.array([1.0, 3.0, 1.0], dtype=np.float32)
 WEIGHTS_DIR = Path(__file__).resolve().parent / "peak_weights"
 
-# The fit's defaults (envs.peak_kernel.FIT_FIELDS), chosen on the recorded stops of
-# docs/estimation.md: a 2 s memory, 12 values of c2 from 3 to 300 (peak slips from about
-# 0.01 to 0.6), outputs renewed every 4 periods.
+# The fit's defaults (envs.peak_kernel.FIT_FIELDS): 12 values of c2 from 3 to 300 (peak
+# slips from about 0.01 to 0.6), outputs renewed every 4 periods; memory, noise_floor,
+# reach and change_threshold chosen by peak_estimate_tracking's distance on 30 stops that
+# neither suite has (benchmarks/peak_tuning.py, docs/estimation.md).
 FIT_DEFAULTS = {
-    "memory": 2.0,  # [s] time constant of the forgetting
+    "memory": 0.5,  # [s] time constant of the forgetting
     "slip_floor": 0.005,  # [-] samples below this slip carry no shape
     "speed_floor": 3.0,  # [m/s] below this speed the slip is noise: the estimate holds
     "lock_slip": 0.5,  # [-] the bound of lambda* (the config's lock_slip)
     "slip_min": 0.02,  # [-] the smallest lambda* reported
-    "ridge": 1e-6,  # Tikhonov term of each grid point's 2x2 solve
+    "ridge": 1e-6,  # Tikhonov term of each grid point's 3 x 3 solve
     "prior_c2": 25.0,  # centre of the log-normal prior over c2 (dry asphalt's 24)
     "prior_width": 1.0,  # its width in ln(c2)
-    "noise_floor": 0.01,  # [-] the smallest residual standard deviation assumed
+    "noise_floor": 0.002,  # [-] the smallest residual standard deviation assumed
     "min_samples": 10.0,  # samples before the first fit (the prior until then)
     "prior_lambda": 0.15,  # [-] lambda* reported before the first fit
     "prior_std": 0.1,  # [-] its standard deviation
     "speed_scale": 40.0,  # [m/s] the learned correction's speed scale
     "time_scale": 3.0,  # [s] the learned correction's time since the onset, capped
     "output_every": 4.0,  # periods between renewals of the outputs
-    "reach": 0.05,  # [-] lambda* at most this far beyond the largest slip met
+    "reach": 0.1,  # [-] lambda* at most this far beyond the largest slip met
+    "speed_ref": 20.0,  # [m/s] the speed term's reference: u = (v - speed_ref)/speed_ref
+    "change_threshold": 0.15,  # [-] a road change: prediction error over this share of mu
+    "change_time": 0.025,  # [s] the prediction error's low-pass time constant
+    "onset_skip": 0.05,  # [s] the brake onset's transient, left out
 }
+MAY_BE_ZERO = ("ridge", "slip_floor", "speed_floor", "reach", "onset_skip")
 GRID_SIZE = 12
 C2_RANGE = (3.0, 300.0)
 
@@ -69,9 +75,10 @@ class PeakEstimator:
         values = {**FIT_DEFAULTS, **settings}
         for key, value in values.items():
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0 or (
-                    value == 0 and key not in ("ridge", "slip_floor", "speed_floor")):
+                    value == 0 and key not in MAY_BE_ZERO):
+                allowed = ">= 0" if key in MAY_BE_ZERO else "> 0"
                 raise ValueError(f"{type(self).__name__}: setting {key!r} must be a finite "
-                                 f"number > 0, got {value!r}")
+                                 f"number {allowed}, got {value!r}")
         self.settings = values
         grid = np.exp(np.linspace(np.log(C2_RANGE[0]), np.log(C2_RANGE[1]), GRID_SIZE))
         self.fit = pk.fit_vector(values, grid)

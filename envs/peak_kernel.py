@@ -59,11 +59,13 @@ N_PEAK = len(PEAK_NAMES)
 FIT_FIELDS = (
     "memory", "slip_floor", "speed_floor", "lock_slip", "slip_min", "ridge", "prior_c2",
     "prior_width", "noise_floor", "min_samples", "prior_lambda", "prior_std", "speed_scale",
-    "time_scale", "output_every", "reach",
+    "time_scale", "output_every", "reach", "speed_ref", "change_threshold", "change_time",
+    "onset_skip",
 )
 (F_MEMORY, F_SLIP_FLOOR, F_SPEED_FLOOR, F_LOCK, F_SLIP_MIN, F_RIDGE, F_PRIOR_C2,
  F_PRIOR_WIDTH, F_NOISE_FLOOR, F_MIN_SAMPLES, F_PRIOR_LAMBDA, F_PRIOR_STD, F_SPEED_SCALE,
- F_TIME_SCALE, F_OUTPUT_EVERY, F_REACH) = range(len(FIT_FIELDS))
+ F_TIME_SCALE, F_OUTPUT_EVERY, F_REACH, F_SPEED_REF, F_CHANGE_THRESHOLD,
+ F_CHANGE_TIME, F_ONSET_SKIP) = range(len(FIT_FIELDS))
 F_GRID = len(FIT_FIELDS)
 
 
@@ -78,12 +80,14 @@ def fit_vector(settings: dict, grid: np.ndarray) -> np.ndarray:
 def _grid_size(fit):
     return (fit.size - F_GRID) // 2
 
-# A car's state: these entries, then five statistics of the grid points, each stored for
-# all K points in a row (A11[K], A12[K], A22[K], b1[K], b2[K]).
-STATE_FIELDS = ("slip", "yy", "weight", "time", "slip_max", "periods")
-S_SLIP, S_YY, S_W, S_TIME, S_SLIP_MAX, S_PERIODS = range(len(STATE_FIELDS))
+# A car's state: these entries, then nine statistics of the grid points, each stored for
+# all K points in a row (A11, A12, A13, A22, A23, A33, b1, b2, b3; K values each).
+STATE_FIELDS = ("slip", "yy", "weight", "time", "slip_max", "periods", "speed", "error",
+                "c1", "c2", "c3")
+(S_SLIP, S_YY, S_W, S_TIME, S_SLIP_MAX, S_PERIODS, S_SPEED, S_ERROR, S_C1, S_C2,
+ S_C3) = range(len(STATE_FIELDS))
 S_BANK = len(STATE_FIELDS)
-N_STATS = 5
+N_STATS = 9
 
 N_FIT_FEATURES = 8  # the features besides the K posterior weights
 
@@ -114,56 +118,95 @@ def _due(state, i, every):
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
+def _road_changed(state, fit, i, s, mu, dt):
+    """Whether car ``i``'s road has changed: the prediction error of its last fitted
+    curve (``c1, c2, c3`` of its best grid point at the last renewal of the outputs;
+    none before the first), ``e = mu - (c1*(1 - exp(-c2*s)) - c3*s)``, low-passed over
+    ``change_time``
+    (``E += (1 - exp(-dt/change_time))*(e - E)``), exceeds ``change_threshold`` of the
+    predicted friction (at least of 0.05)."""
+    predicted = -state[i, S_C1] * vexpm1(-state[i, S_C2] * s) - state[i, S_C3] * s
+    gain = -vexpm1(-dt / fit[F_CHANGE_TIME])
+    error = state[i, S_ERROR] + gain * (mu - predicted - state[i, S_ERROR])
+    state[i, S_ERROR] = error
+    return abs(error) > fit[F_CHANGE_THRESHOLD] * max(abs(predicted), 0.05)
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
 def _absorb(state, fit, i, slip, mu, v, lag_gain, dt, f):
     """Take one sample of car ``i`` into its statistics (module doc; ``f`` the
     forgetting factor ``exp(-dt/memory)``)."""
     s = state[i, S_SLIP] + lag_gain * (slip - state[i, S_SLIP])
     state[i, S_SLIP] = s
     state[i, S_TIME] += dt
-    if not (s > fit[F_SLIP_FLOOR] and v > fit[F_SPEED_FLOOR] and math.isfinite(mu)):
+    if not (s > fit[F_SLIP_FLOOR] and v > fit[F_SPEED_FLOOR] and math.isfinite(mu)
+            and state[i, S_TIME] > fit[F_ONSET_SKIP]):
         return
+    state[i, S_SPEED] = v
+    if state[i, S_C2] > 0.0 and _road_changed(state, fit, i, s, mu, dt):
+        for m in range(S_BANK, state.shape[1]):  # forget the old road's samples
+            state[i, m] = 0.0
+        for m in (S_YY, S_W, S_SLIP_MAX, S_ERROR, S_C1, S_C2, S_C3):
+            state[i, m] = 0.0
     state[i, S_SLIP_MAX] = max(state[i, S_SLIP_MAX], s)
     state[i, S_YY] = f * state[i, S_YY] + mu * mu
     state[i, S_W] = f * state[i, S_W] + 1.0
     k = _grid_size(fit)
-    row = state[i]
-    a11, a12, a22 = row[S_BANK : S_BANK + k], row[S_BANK + k : S_BANK + 2 * k], (
-        row[S_BANK + 2 * k : S_BANK + 3 * k])
-    b1, b2 = row[S_BANK + 3 * k : S_BANK + 4 * k], row[S_BANK + 4 * k : S_BANK + 5 * k]
+    u = (v - fit[F_SPEED_REF]) / fit[F_SPEED_REF]
+    stats = state[i, S_BANK : S_BANK + N_STATS * k].reshape((N_STATS, k))
     grid = fit[F_GRID : F_GRID + k]
     for j in range(k):  # contiguous statistics: the loop vectorises
         p1 = -vexpm1(-grid[j] * s)
         p2 = -s
-        a11[j] = f * a11[j] + p1 * p1
-        a12[j] = f * a12[j] + p1 * p2
-        a22[j] = f * a22[j] + p2 * p2
-        b1[j] = f * b1[j] + p1 * mu
-        b2[j] = f * b2[j] + p2 * mu
+        p3 = p1 * u
+        stats[0, j] = f * stats[0, j] + p1 * p1
+        stats[1, j] = f * stats[1, j] + p1 * p2
+        stats[2, j] = f * stats[2, j] + p1 * p3
+        stats[3, j] = f * stats[3, j] + p2 * p2
+        stats[4, j] = f * stats[4, j] + p2 * p3
+        stats[5, j] = f * stats[5, j] + p3 * p3
+        stats[6, j] = f * stats[6, j] + p1 * mu
+        stats[7, j] = f * stats[7, j] + p2 * mu
+        stats[8, j] = f * stats[8, j] + p3 * mu
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
 def _grid_fit(state, fit, i, j):
-    """``(c1, c3, residual)`` of grid point ``j``'s fit for car ``i``."""
+    """``(c1, c3, d, residual)`` of grid point ``j``'s fit for car ``i``: the 3 x 3
+    system ``(A + ridge*I) theta = b`` by cofactors, the residual with ``A``."""
     k = _grid_size(fit)
-    a11, a12, a22 = state[i, S_BANK + j], state[i, S_BANK + k + j], state[i, S_BANK + 2 * k + j]
-    b1, b2 = state[i, S_BANK + 3 * k + j], state[i, S_BANK + 4 * k + j]
-    r11, r22 = a11 + fit[F_RIDGE], a22 + fit[F_RIDGE]
-    det = r11 * r22 - a12 * a12
-    c1 = (r22 * b1 - a12 * b2) / det
-    c3 = (r11 * b2 - a12 * b1) / det
-    resid = state[i, S_YY] - 2.0 * (c1 * b1 + c3 * b2) + (
-        c1 * c1 * a11 + 2.0 * c1 * c3 * a12 + c3 * c3 * a22)
-    return c1, c3, max(resid, 0.0)
+    base = S_BANK + j
+    a11, a12, a13 = state[i, base], state[i, base + k], state[i, base + 2 * k]
+    a22, a23, a33 = state[i, base + 3 * k], state[i, base + 4 * k], state[i, base + 5 * k]
+    b1, b2, b3 = state[i, base + 6 * k], state[i, base + 7 * k], state[i, base + 8 * k]
+    ridge = fit[F_RIDGE]
+    r11, r22, r33 = a11 + ridge, a22 + ridge, a33 + ridge
+    m11 = r22 * r33 - a23 * a23
+    m12 = a13 * a23 - a12 * r33
+    m13 = a12 * a23 - a13 * r22
+    m22 = r11 * r33 - a13 * a13
+    m23 = a12 * a13 - r11 * a23
+    m33 = r11 * r22 - a12 * a12
+    det = r11 * m11 + a12 * m12 + a13 * m13
+    c1 = (m11 * b1 + m12 * b2 + m13 * b3) / det
+    c3 = (m12 * b1 + m22 * b2 + m23 * b3) / det
+    d = (m13 * b1 + m23 * b2 + m33 * b3) / det
+    quad = (c1 * c1 * a11 + c3 * c3 * a22 + d * d * a33
+            + 2.0 * (c1 * c3 * a12 + c1 * d * a13 + c3 * d * a23))
+    resid = state[i, S_YY] - 2.0 * (c1 * b1 + c3 * b2 + d * b3) + quad
+    return c1, c3, d, max(resid, 0.0)
 
 
 @nb.njit(cache=True, _nrt=False)
 def best_fit(state, fit, i):
-    """``(c1, c2, c3, residual)`` of car ``i``'s grid point of the smallest residual."""
+    """``(c1, c2, c3, residual)`` of car ``i``'s grid point of the smallest residual,
+    ``c1`` at its last speed: ``c1 + d*u``."""
     best, c1_best, c2_best, c3_best = 1e300, 0.0, 0.0, 0.0
+    u = (state[i, S_SPEED] - fit[F_SPEED_REF]) / fit[F_SPEED_REF]
     for j in range(_grid_size(fit)):
-        c1, c3, resid = _grid_fit(state, fit, i, j)
+        c1, c3, d, resid = _grid_fit(state, fit, i, j)
         if resid < best:
-            best, c1_best, c2_best, c3_best = resid, c1, fit[F_GRID + j], c3
+            best, c1_best, c2_best, c3_best = resid, c1 + d * u, fit[F_GRID + j], c3
     return c1_best, c2_best, c3_best, best
 
 
@@ -185,13 +228,16 @@ def _posterior(state, fit, i, weights, peaks):
     the averaged ``(lambda, mu, std)`` (module doc; a grid point of weight below 1e-9 of
     the total is left out); ``peaks[2, K]`` is scratch."""
     k = _grid_size(fit)
+    u = (state[i, S_SPEED] - fit[F_SPEED_REF]) / fit[F_SPEED_REF]
     best = 1e300
     for j in range(k):
-        c1, c3, resid = _grid_fit(state, fit, i, j)
+        c1, c3, d, resid = _grid_fit(state, fit, i, j)
         weights[j] = resid
-        peaks[0, j], peaks[1, j] = c1, c3
-        best = min(best, resid)
-    sigma2 = max(best / max(state[i, S_W] - 3.0, 1.0), fit[F_NOISE_FLOOR] ** 2)
+        peaks[0, j], peaks[1, j] = c1 + d * u, c3
+        if resid < best:  # the curve the change detection predicts with
+            best = resid
+            state[i, S_C1], state[i, S_C2], state[i, S_C3] = c1 + d * u, fit[F_GRID + j], c3
+    sigma2 = max(best / max(state[i, S_W] - 4.0, 1.0), fit[F_NOISE_FLOOR] ** 2)
     total = 0.0
     for j in range(k):
         weights[j] = vexp(-(weights[j] - best) / (2.0 * sigma2) - fit[F_GRID + k + j])

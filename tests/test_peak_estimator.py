@@ -43,7 +43,9 @@ def _stop(periods=200, controller="slip_tracking", **config):
 def test_rls_recovers_burckhardt_coefficients_under_truth(k):
     """A Burckhardt curve without speed factor whose c2 is a grid point, seen through the
     true slip and mu (no noise, no observer lag): the best grid point is that c2 and its
-    c1, c3 are the curve's to 1e-3; lambda_star_hat is ln(c1*c2/c3)/c2 to 1e-3."""
+    c1, c3 are the curve's to 1e-3, so its peak is ln(c1*c2/c3)/c2 to 1e-3; the posterior
+    mean lambda_star_hat, which also weighs the grid points the held slip cannot tell
+    apart, is within 3 of its standard deviations lambda_star_std (and 0.001)."""
     c1, c2, c3 = 1.1, float(GRID[k]), 0.45
     model = Burckhardt(c1=c1, c2=c2, c3=c3, c4=0.0)
     env, _, info = _stop(friction_model=model, theta=1.0, v0=30.0, peak_estimator="rls",
@@ -52,28 +54,33 @@ def test_rls_recovers_burckhardt_coefficients_under_truth(k):
     assert fit[1] == c2
     assert fit[0] == pytest.approx(c1, rel=1e-3)
     assert fit[2] == pytest.approx(c3, rel=1e-3)
-    assert info["lambda_star_hat"] == pytest.approx(math.log(c1 * c2 / c3) / c2, abs=1e-3)
+    peak = math.log(c1 * c2 / c3) / c2
+    assert pk.curve_peak(fit[0], fit[1], fit[2], 0.02, 0.5)[0] == pytest.approx(peak, abs=1e-3)
+    assert abs(info["lambda_star_hat"] - peak) <= 3 * info["lambda_star_std"] + 1e-3
 
 
 def test_statistics_are_weighted_least_squares():
-    """Each grid point's (c1, c3) equals the exponentially weighted least-squares fit of
-    the samples, solved directly (numpy), weights f^(age), f = exp(-dt/memory)."""
-    est = RLSPeakEstimator(memory=0.5)
+    """Each grid point's (c1, c3, d) equals the exponentially weighted least-squares fit
+    of the samples to (1 - exp(-c2*s), -s, (1 - exp(-c2*s))*u), u = (v - 20)/20, solved
+    directly (numpy), weights f^(age), f = exp(-dt/memory)."""
+    est = RLSPeakEstimator(memory=0.5, change_threshold=1e9, onset_skip=0.0)  # every sample
     rng = np.random.default_rng(1)
     n, dt = 60, 0.005
     slip = rng.uniform(0.02, 0.4, n)
+    v = np.linspace(30.0, 25.0, n)
     mu = 0.9 * (1 - np.exp(-20 * slip)) - 0.3 * slip + rng.normal(0, 0.01, n)
     state = np.zeros((1, est.state_width))
     out = np.zeros((1, 3))
     for k in range(n):
-        est.update(state, slip[k:k + 1], mu[k:k + 1], np.array([30.0]), np.ones(1), dt, out, 0, 1)
+        est.update(state, slip[k:k + 1], mu[k:k + 1], v[k:k + 1], np.ones(1), dt, out, 0, 1)
     w = np.exp(-dt / 0.5) ** np.arange(n - 1, -1, -1)
     ridge = est.settings["ridge"]
     for j, c2 in enumerate(est.grid):
-        phi = np.column_stack([1 - np.exp(-c2 * slip), -slip])
-        a = phi.T @ (w[:, None] * phi) + ridge * np.eye(2)
+        rise = 1 - np.exp(-c2 * slip)
+        phi = np.column_stack([rise, -slip, rise * (v - 20.0) / 20.0])
+        a = phi.T @ (w[:, None] * phi) + ridge * np.eye(3)
         want = np.linalg.solve(a, phi.T @ (w * mu))
-        got = pk._grid_fit(state, est.fit, 0, j)[:2]
+        got = pk._grid_fit(state, est.fit, 0, j)[:3]
         np.testing.assert_allclose(got, want, rtol=1e-8)
 
 
