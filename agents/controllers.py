@@ -316,13 +316,14 @@ class PeakEstimateTracking(SlipTracking):
     ``mu`` as the speed falls then reads as a peak at or below the held slip, which the
     target follows down.
 
-    Defaults, tuned on 17 stops that neither evaluation suite has (every surface preset
-    from 27 m/s; the seed models at theta 1.5 and 3 from 32 m/s; ``benchmarks/
-    peak_control.py --tune``), with ``peak_estimator="rls"``: ``base_margin = 0``,
-    ``std_gain = 0`` (the fit's ``lambda_star_std`` is small while it is wrong, and
-    grows with the dither: a gain of 0.5 or more lengthened the stops), ``target_rate =
-    2 /s``, ``dither = 0.019`` over ``dither_period = 0.8 s`` (mean gap to the oracle
-    0.81 %, against 2.4 % without the dither), ``lock_margin = 0.05``, ``kp = 4000``,
+    Defaults, tuned with ``peak_estimator="rls"`` (whose fit settings were tuned on the
+    same stops) on 30 stops that neither evaluation suite has (every surface preset from
+    27 m/s; the seed models at theta 1.5 and 3 from 32 m/s; theta and surface changes and
+    3 % noise stops of their own: ``benchmarks/peak_tuning.py``): ``base_margin = 0``,
+    ``std_gain = 0`` (the fit's ``lambda_star_std`` is small while it is wrong, and grows
+    with the dither: a gain of 0.5 or more lengthened the stops), ``target_rate = 4 /s``,
+    ``dither = 0.01`` over ``dither_period = 0.8 s`` (mean gap to the oracle on those
+    stops 0.37 %; 0.46 % without the dither), ``lock_margin = 0.05``, ``kp = 4000``,
     ``ki = 40000`` (:class:`SlipTracking`'s).
     """
 
@@ -330,7 +331,7 @@ class PeakEstimateTracking(SlipTracking):
     START = PeakTrackingOracle.START
 
     def __init__(self, env, base_margin: float = 0.0, std_gain: float = 0.0,
-                 target_rate: float = 2.0, lock_margin: float = 0.05, dither: float = 0.019,
+                 target_rate: float = 4.0, lock_margin: float = 0.05, dither: float = 0.01,
                  dither_period: float = 0.8, kp: float = 4000.0, ki: float = 40000.0) -> None:
         config = _env_config(env)
         if config.get("peak_estimator") is None:
