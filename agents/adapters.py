@@ -33,6 +33,14 @@ from :data:`ADAPTERS` (a new kind is one :class:`Adapter` subclass and
   :func:`envs.actions.valve_action` with a period's build and dump ``valve_steps`` [psi];
   ``a = 1`` is ``peak_seeking`` in the valve mode to the bit.
 
+* ``estimate_residual`` (:class:`EstimateResidualAdapter`): ``u`` offsets the slip target
+  of ``peak_estimate_tracking`` (:class:`agents.controllers.PeakEstimateTracking`, default
+  parameters), which follows the peak estimator's ``lambda_star_hat`` (the env needs a
+  ``peak_estimator``): its PI tracks ``clip(target + offset*u, S_MIN, s_max)`` plus the
+  dither; ``u = 0`` is ``peak_estimate_tracking`` itself. The network sees the
+  observation with the estimator's slots (no extra features). In the valve mode, as for
+  ``residual``, ``a = u + 1`` in ``Discrete(3)``.
+
 An adapter holds its settings (``to_dict``) and, for the kinds with memory
 (``has_memory``), per-row state that :meth:`Adapter.reset` clears where a row's episode
 begins; each consumer (a policy, a training VecEnv) works on its own :meth:`Adapter.fresh`
@@ -63,7 +71,13 @@ from envs.actions import (
 from envs.config import resolve_config
 from envs.control_period import OBS_PRESSURE
 
-from .controllers import CONTROLLERS, PeakSeeking, PeakTrackingOracle, make_controller
+from .controllers import (
+    CONTROLLERS,
+    PeakEstimateTracking,
+    PeakSeeking,
+    PeakTrackingOracle,
+    make_controller,
+)
 
 TARGET_CENTER, TARGET_SPREAD = 0.2, 0.1  # [-] the seeker_target feature's affine map
 FEATURES = ("seeker_target", "seeker_climb")  # what a residual agent sees besides the obs
@@ -400,3 +414,81 @@ class ResidualAdapter(Adapter):
         if self.valve_steps is None:
             return nudge
         return lambda raw, starts: (np.rint(nudge(raw, starts)) + VALVE_HOLD).astype(np.int64)
+
+
+@register_adapter
+class EstimateResidualAdapter(Adapter):
+    """Residual actions on ``peak_estimate_tracking`` (module doc): the tracked target's
+    offset ``offset`` [-] at ``u = 1``, for a car of ``p_max`` [psi], ``control_dt`` [s]
+    and ``lock_slip`` [-]; on the valves when ``valve_steps`` (build, dump [psi per
+    period]) is given."""
+
+    kind = "estimate_residual"
+    has_memory = True  # the tracker's target, integrator and dither phase
+    experts = ("peak_estimate_tracking",)
+
+    def __init__(self, offset: float, p_max: float, control_dt: float, lock_slip: float,
+                 valve_steps=None) -> None:
+        self.offset = check_number("estimate_residual interface offset", offset,
+                                   lambda x: 0 < x < 0.5, "a number in (0, 0.5)")
+        self.valve_steps = check_valve_steps(valve_steps)
+        self.action_mode = "pressure" if self.valve_steps is None else "valve"
+        self.p_max, self.dt, self.lock_slip = float(p_max), float(control_dt), float(lock_slip)
+        config = resolve_config({"p_max": self.p_max, "control_dt": self.dt,
+                                 "lock_slip": self.lock_slip, "peak_estimator": "rls"})
+        self.tracker = PeakEstimateTracking(config)
+
+    @property
+    def action_space(self) -> spaces.Space:
+        return action_space(self.action_mode)
+
+    def reset(self, starts):
+        self.tracker.clear(starts)
+
+    def residual(self, action) -> np.ndarray:
+        """The residual ``u`` in [-1, 1] of the network's ``action``: clipped, or on the
+        valves the class minus one."""
+        u = np.asarray(action, dtype=np.float64).reshape(-1)
+        if self.valve_steps is None:
+            return np.clip(u, -1.0, 1.0)
+        check_valves(u[:, None])
+        return u - VALVE_HOLD
+
+    def to_env(self, obs, action):
+        """The tracker's PI to its target plus ``offset*u``: pressure actions or, on the
+        valves, valve actions."""
+        rows = np.asarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
+        u = self.residual(action)
+        pressure = np.clip(self.tracker.track(rows, self.offset * u), 0.0, self.p_max)
+        if self.valve_steps is None:
+            return box_action(pressure, self.p_max)
+        return valve_action(pressure, rows[:, OBS_PRESSURE] * self.p_max, *self.valve_steps)
+
+    def to_dict(self) -> dict:
+        return {"offset": self.offset, "p_max": self.p_max, "control_dt": self.dt,
+                "lock_slip": self.lock_slip,
+                "valve_steps": None if self.valve_steps is None else list(self.valve_steps)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> EstimateResidualAdapter:
+        return cls(data["offset"], data["p_max"], data["control_dt"], data["lock_slip"],
+                   data["valve_steps"])
+
+    @classmethod
+    def from_config(cls, keys: dict, config: dict) -> EstimateResidualAdapter:
+        check_keys(cls.kind, keys, ("offset",))
+        mode = check_mode(cls.kind, config, ("pressure", "valve"))
+        if config["peak_estimator"] is None:
+            raise ValueError("interface kind 'estimate_residual' needs a peak estimator: set "
+                             "env_kwargs peak_estimator (e.g. rls)")
+        if "offset" not in keys:
+            raise ValueError("interface kind 'estimate_residual' needs offset (the tracked "
+                             "target's offset at u = 1, in (0, 0.5))")
+        return cls(keys["offset"], config["p_max"], config["control_dt"], config["lock_slip"],
+                   valve_steps(config) if mode == "valve" else None)
+
+    def _expert(self, controller, groups_env):
+        """``u = 0``: ``peak_estimate_tracking`` itself (the class 1 on the valves)."""
+        if self.valve_steps is None:
+            return lambda raw, starts: np.zeros((raw.shape[0], 1))
+        return lambda raw, starts: np.full((raw.shape[0], 1), VALVE_HOLD, dtype=np.int64)

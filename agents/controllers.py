@@ -370,7 +370,10 @@ class PeakEstimateTracking(SlipTracking):
         """Every row's slip target before the dither [-]."""
         return self._memory["target"]
 
-    def pressure(self, obs):
+    def track(self, obs: np.ndarray, offset=0.0) -> np.ndarray:
+        """Move every row's target (class doc); returns the PI's pressures [psi] for
+        ``obs``, tracking the target plus ``offset`` [-] (a residual agent's; within
+        ``[S_MIN, s_max]``, not kept) plus the dither."""
         wanted = self.wanted_slip(obs)
         n = obs.shape[0]
         target, count = self._rows("target", n, np.nan), self._rows("count", n, np.nan)
@@ -380,8 +383,12 @@ class PeakEstimateTracking(SlipTracking):
         step = self.target_rate * self.dt
         target += np.clip(wanted - target, -step, step)
         count += 1.0
-        self.target_slip = target + self.dither * np.sin(self.dither_step * count)
+        tracked = np.clip(target + offset, self.S_MIN, self.s_max) if np.any(offset) else target
+        self.target_slip = tracked + self.dither * np.sin(self.dither_step * count)
         return super().pressure(obs)
+
+    def pressure(self, obs):
+        return self.track(obs)
 
 
 class PeakSeeking(SlipTracking):

@@ -25,7 +25,8 @@ from train.spec import (
 )
 
 # every shipped hyperparameter file and the algorithm it is for
-SHIPPED = {"ppo.yml": "ppo", "ppo_valve.yml": "ppo", "ppo_rate.yml": "ppo", "sac.yml": "sac",
+SHIPPED = {"ppo.yml": "ppo", "ppo_valve.yml": "ppo", "ppo_rate.yml": "ppo", "ppo_peak.yml": "ppo",
+           "sac.yml": "sac",
            "td3.yml": "td3", "recurrent_ppo.yml": "recurrent_ppo"}
 # the zoo files, the project file each mirrors, and the keys only zoo reads
 ZOO = {"ppo": "ppo_rate.yml", "sac": "sac.yml", "td3": "td3.yml"}
@@ -118,7 +119,8 @@ def test_sb3_keys_are_the_constructor_s_less_what_train_sets():
     ({"interface": "residual"}, "x.yml: interface: must be mapping, got 'residual'"),
     ({"interface": {"rate": 0.1}}, "x.yml: interface.kind: missing; give one of ['direct'"),
     ({"interface": {"kind": "slip_target"}},
-     "x.yml: interface.kind: must be one of ['direct', 'rate', 'residual'], got 'slip_target'"),
+     "x.yml: interface.kind: must be one of ['direct', 'rate', 'residual', "
+     "'estimate_residual'], got 'slip_target'"),
     ({"interface": {"kind": "rate"}},
      "x.yml: interface.max_step: missing with kind rate; give float in (0, 1] [-]"),
     ({"interface": {"kind": "residual"}},
@@ -136,7 +138,7 @@ def test_sb3_keys_are_the_constructor_s_less_what_train_sets():
     ({"interface": {"kind": "direct", "rate": 0.1}},
      "x.yml: interface.rate: only with kind residual, not 'direct'"),
     ({"interface": {"kind": "rate", "max_step": 0.05, "offset": 0.1}},
-     "x.yml: interface.offset: only with kind residual, not 'rate'"),
+     "x.yml: interface.offset: only with kind residual or estimate_residual, not 'rate'"),
     ({"interface": {"kind": "residual", "rate": 0.1, "max_step": 0.05}},
      "x.yml: interface.max_step: only with kind rate, not 'residual'"),
     ({"interface": {"kind": "direct", "history": 0}},

@@ -45,7 +45,7 @@ HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 REQUIRED = "required"  # a Key's default when the key must be given
 # the interface kinds whose keys the table below declares; the keys of a kind registered
 # by a user (agents.adapters.register_adapter) are checked by its adapter's from_config
-INTERFACE_KINDS = ("direct", "rate", "residual")
+INTERFACE_KINDS = ("direct", "rate", "residual", "estimate_residual")
 SCHEDULED = ("learning_rate", "clip_range")  # SB3 arguments that may be "lin_X"
 # constructor arguments that train.train.train sets itself
 SET_BY_TRAIN = ("self", "policy", "env", "tensorboard_log", "verbose", "seed", "device",
@@ -152,7 +152,8 @@ def _interface_kinds() -> tuple[str, ...]:
 
 INTERFACE_KEYS = (
     Key("kind", "str", "direct: the env's own action (pressure or valve); rate: its rate; "
-        "residual: a residual on peak_seeking (agents.adapters.ADAPTERS)",
+        "residual: a residual on peak_seeking; estimate_residual: one on "
+        "peak_estimate_tracking (agents.adapters.ADAPTERS)",
         default=REQUIRED, choices=_interface_kinds),
     Key("scale_observations", "bool", "scale the input by the slip-tracking baseline's "
         "observation statistics on the training groups (saved)", default=False),
@@ -162,7 +163,8 @@ INTERFACE_KEYS = (
         unit="[1/s]", allowed="> 0", ok=lambda v: math.isfinite(v) and v > 0,
         kinds=("residual",)),
     Key("offset", "float", "the tracked target's offset at u = 1", default=0.0, unit="[-]",
-        allowed="in [0, 0.5)", ok=lambda v: 0 <= v < 0.5, kinds=("residual",)),
+        allowed="in [0, 0.5)", ok=lambda v: 0 <= v < 0.5,
+        kinds=("residual", "estimate_residual")),
     Key("max_step", "float", "the share of p_max the pressure moves per period at u = 1",
         default=REQUIRED, unit="[-]", allowed="in (0, 1]", ok=lambda v: 0 < v <= 1,
         kinds=("rate",)),

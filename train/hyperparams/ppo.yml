@@ -16,7 +16,8 @@
 #   interface             mapping: what the network sees and how it acts (agents); absent:
 #                         it acts on the env
 #     kind                str, required: direct: the env's own action (pressure or valve);
-#                         rate: its rate; residual: a residual on peak_seeking
+#                         rate: its rate; residual: a residual on peak_seeking;
+#                         estimate_residual: one on peak_estimate_tracking
 #                         (agents.adapters.ADAPTERS)
 #     scale_observations  bool, default false: scale the input by the slip-tracking
 #                         baseline's observation statistics on the training groups (saved)
@@ -24,8 +25,8 @@
 #                         one-step changes
 #     rate                float > 0 [1/s], residual, required: the slip target's nudge per
 #                         second at u = 1
-#     offset              float in [0, 0.5) [-], residual, default 0.0: the tracked
-#                         target's offset at u = 1
+#     offset              float in [0, 0.5) [-], residual or estimate_residual, default
+#                         0.0: the tracked target's offset at u = 1
 #     max_step            float in (0, 1] [-], rate, required: the share of p_max the
 #                         pressure moves per period at u = 1
 #   warm_start            mapping, PPO only: fit the fresh policy and critic to a
