@@ -2,7 +2,7 @@
 
 Batches of 256 cars (``BrakingBatch``, the path of every front-end) on each friction model,
 moderate braking from 40 m/s (no car stops within the timed periods), without an
-estimator, with ``"rls"`` and with ``"learned"`` (when its weights are there); the
+estimator, with ``"rls"`` and with ``"learned"`` (when its weights make one); the
 variants are timed in alternation, ``--rounds`` rounds, best of each, and the ratio of
 their time per car-period is printed: measured in one run, so that the shared box's drift
 moves all of them alike.
@@ -28,8 +28,14 @@ ACTION = -0.8  # pressure 0.1*p_max: moderate braking
 
 
 def variants() -> list:
+    """None, ``"rls"`` and ``"learned"`` where its weights file makes an estimator (one
+    that cannot be made is left out, said on stdout)."""
     out = [None, "rls"]
-    if LearnedPeakEstimator.WEIGHTS.is_file():
+    try:
+        LearnedPeakEstimator()
+    except ValueError as error:
+        print(f"learned left out: {error}")
+    else:
         out.append("learned")
     return out
 
