@@ -66,6 +66,12 @@ class QuarterCarBrakingEnv(EpisodeReadout, gym.Env):
     slots 1 to 3 instead (names ``("wheel_speed", "mu", "v", "slip", "pressure")``), so
     that the cost of estimation in closed loop can be measured.
 
+    With a peak estimator (``peak_estimator``, :mod:`envs.peak_estimator`) the space is
+    ``Box(float32, (8,))``: slots 5 to 7 are ``lambda_star_hat`` [0, 1],
+    ``mu_max_hat`` [0, 3] and ``lambda_star_std`` [0, 1], the road's peak slip and peak
+    friction estimated from slots 1 to 3 and the slip estimate's standard deviation
+    (under ``observation="truth"``: the true ``lambda_star``, ``mu_max`` and 0).
+
     ## Rewards
     ``reward = reward_distance_weight * distance + reward_lock_weight * lock
     + reward_pressure_rate_weight * pressure_rate + reward_energy_weight * energy`` with the
@@ -129,6 +135,7 @@ class QuarterCarBrakingEnv(EpisodeReadout, gym.Env):
     | reward_pressure_rate_weight, reward_energy_weight | 0.0, 0.0 | weights of those terms |
     | v_scale | 40.0 | [m/s] speed scale of the observation |
     | observation | "estimates" | "estimates" or "truth" (true mu, v, slip in their slots) |
+    | peak_estimator | None | None, "rls", "learned", a registered name or a PeakEstimator |
 
     The resolved config is ``env.unwrapped.config``. Invalid values raise ``ValueError``
     naming the key, the value and what is allowed; ``action_mode`` cannot change in reset
@@ -148,8 +155,8 @@ class QuarterCarBrakingEnv(EpisodeReadout, gym.Env):
 
     ## Version History
     * v0: initial version (the ``energy`` reward term, weight 0 by default, the action
-      modes and the hydraulic modulator were added before the first release; their
-      defaults keep the original interface).
+      modes, the hydraulic modulator and the ``peak_estimator`` slots were added before
+      the first release; their defaults keep the original interface).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"],

@@ -59,8 +59,8 @@ def default_config() -> dict[str, Any]:
         "reward_pressure_rate_weight": 0.0,  # weight of -|change of pressure|/p_max
         "reward_energy_weight": 0.0,  # weight of (v_prev^2 - v^2)/v0^2 (shaping, sums to ~1)
         "v_scale": 40.0,  # [m/s] speed scale of the observation
-        "peak_estimator": None,  # None, "rls", "learned" or a PeakEstimator (envs.peak_estimator)
         "observation": "estimates",  # or "truth": the true mu, v, slip in the same slots
+        "peak_estimator": None,  # None, "rls", "learned" or a PeakEstimator (envs.peak_estimator)
     }
 
 

@@ -26,6 +26,7 @@ from train.spec import (
 
 # every shipped hyperparameter file and the algorithm it is for
 SHIPPED = {"ppo.yml": "ppo", "ppo_valve.yml": "ppo", "ppo_rate.yml": "ppo", "ppo_peak.yml": "ppo",
+           "ppo_peak_valve.yml": "ppo",
            "sac.yml": "sac",
            "td3.yml": "td3", "recurrent_ppo.yml": "recurrent_ppo"}
 # the zoo files, the project file each mirrors, and the keys only zoo reads
