@@ -55,6 +55,10 @@ LANES = (
         "python -m train study --runs runs/ppo_s0 runs/ppo_s1 runs/ppo_s2 --out runs/study":
             "python -m train study --runs runs/ppo_s0 runs/ppo_heldout_pb --suite quick "
             "--out runs/study",
+        "python -m train evaluate --policy peak_estimate_tracking peak_seeking --suite surfaces "
+        "--peak-estimator rls --out runs/eval_peak":
+            "python -m train evaluate --policy peak_estimate_tracking --suite quick "
+            "--peak-estimator rls --out runs/eval_peak --no-plots",
         "python -m train train --algo ppo --config train/hyperparams/ppo_rate.yml --seed 0 "
         "--timesteps 1500000 --out runs/ppo_rate_s0":
             "python -m train train --algo ppo --config "
@@ -94,6 +98,9 @@ LANES = (
         "--out runs/recurrent_ppo":
             "python -m train train --algo recurrent_ppo --models parameter_based --seed 0 "
             "--timesteps 1000 --out runs/recurrent_ppo",
+        "python -m train peak-estimator --out runs/peak_estimator --seed 0":
+            "python -m train peak-estimator --out runs/peak_estimator --seed 0 --stops 12 "
+            "--steps 20",
         "python -m train demo --pretrained": DEMO_PRETRAINED,
         "python -m train demo":
             "python -m train demo --timesteps 2000 --suite quick --out runs/demo",
