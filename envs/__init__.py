@@ -1,7 +1,7 @@
 """Quarter-car ABS braking: plant, friction models, the compiled simulation core and the
 Gymnasium environments. Importing the package registers ``QuarterCarBraking-v0``."""
 
-__version__ = "0.7.0"  # the project's version (pyproject.toml reads it)
+__version__ = "0.8.0"  # the project's version (pyproject.toml reads it)
 
 from gymnasium.envs.registration import register, registry
 
