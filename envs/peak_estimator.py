@@ -138,12 +138,20 @@ class RLSPeakEstimator(PeakEstimator):
 
 class LearnedPeakEstimator(PeakEstimator):
     """The fit of :class:`RLSPeakEstimator`, corrected by a network (``"learned"``):
-    ``weights``, an ``.npz`` with ``x_mean, x_scale, w1, b1, w2, b2, w3, b3`` (default
-    the shipped ``envs/peak_weights/learned.npz``)."""
+    ``weights``, an ``.npz`` with ``x_mean, x_scale, w1, b1, w2, b2, w3, b3`` and the
+    correction's bounds ``lambda_gain`` [-] and ``mu_gain`` [-] (default the shipped
+    ``envs/peak_weights/learned.npz``)::
+
+        lambda_star_hat = clip(lambda_rls + lambda_gain*tanh(y0), slip_min, top)
+        mu_max_hat      = mu_rls*(1 + mu_gain*tanh(y1))
+
+    ``y`` the network's outputs, ``top`` the fit's reach-capped bound
+    (:func:`envs.peak_kernel.learned_update`)."""
 
     name = "learned"
     WEIGHTS = WEIGHTS_DIR / "learned.npz"
     NET_KEYS = ("x_mean", "x_scale", "w1", "b1", "w2", "b2", "w3", "b3")
+    GAIN_KEYS = ("lambda_gain", "mu_gain")
 
     def __init__(self, weights=None, **settings) -> None:
         path = Path(weights) if weights is not None else self.WEIGHTS
@@ -151,10 +159,11 @@ class LearnedPeakEstimator(PeakEstimator):
             raise ValueError(f"LearnedPeakEstimator: no weights file at {str(path)!r} "
                              f"(train one with python -m train peak-estimator)")
         with np.load(path) as data:
-            missing = [k for k in self.NET_KEYS if k not in data]
+            missing = [k for k in self.NET_KEYS + self.GAIN_KEYS if k not in data]
             if missing:
                 raise ValueError(f"LearnedPeakEstimator: {str(path)!r} lacks {missing}")
             net = {k: np.ascontiguousarray(data[k], dtype=np.float64) for k in self.NET_KEYS}
+            gains = np.array([float(data[k]) for k in self.GAIN_KEYS])
             stored = {k: float(data[f"fit_{k}"]) for k in FIT_DEFAULTS if f"fit_{k}" in data}
         super().__init__(**{**stored, **settings})
         width = pk.feature_width(GRID_SIZE)
@@ -162,8 +171,13 @@ class LearnedPeakEstimator(PeakEstimator):
                 net["w3"].shape[0] != 2):
             raise ValueError(f"LearnedPeakEstimator: {str(path)!r} is not a network from "
                              f"{width} features to 2 outputs")
+        if not (np.all(np.isfinite(gains)) and gains[0] >= 0 and 0 <= gains[1] < 1):
+            raise ValueError(f"LearnedPeakEstimator: {str(path)!r} has lambda_gain "
+                             f"{float(gains[0])!r}, mu_gain {float(gains[1])!r}; allowed: "
+                             f"lambda_gain >= 0, 0 <= mu_gain < 1")
         self.path = path
-        self.net = tuple(net[k] for k in self.NET_KEYS)
+        self.gains = dict(zip(self.GAIN_KEYS, gains.tolist(), strict=True))
+        self.net = tuple(net[k] for k in self.NET_KEYS) + (gains,)
 
     def __eq__(self, other) -> bool:
         return super().__eq__(other) and self.path == other.path

@@ -36,7 +36,9 @@ that the two signals pair alike.
 **The learned correction** (``learned_update``). The same fit, then a small network
 (``tanh`` layers) maps the fit's ``features`` (the posterior weights, the fit's outputs,
 the current slip, friction and speed, the time since the onset, the largest slip met) to
-``(lambda_star_hat, mu_max_hat)``; the standard deviation stays the fit's.
+a bounded correction of the fit's outputs: ``lambda_star_hat`` moves by at most
+``lambda_gain`` and stays within the fit's bound ``top``, ``mu_max_hat`` by at most a
+share ``mu_gain``; the standard deviation stays the fit's.
 
 Everything here is per car, on rows ``[lo, hi)`` of arrays the caller owns, and
 allocates nothing but the per-call scratch of the network.
@@ -330,10 +332,18 @@ def _dense(w, b, x, y, squash):
 
 @nb.njit(cache=True)
 def learned_update(state, fit, slip, mu, v, lag_gain, dt, net, out, lo, hi):
-    """:func:`rls_update`, then the network ``net = (x_mean, x_scale, w1, b1, w2, b2, w3,
-    b3)`` maps each car's standardised features ``(x - x_mean)/x_scale`` to
-    ``(lambda_star_hat, mu_max_hat)``, kept in ``[slip_min, lock_slip]`` and ``>= 0``."""
-    x_mean, x_scale, w1, b1, w2, b2, w3, b3 = net
+    """:func:`rls_update`, then a bounded correction of the fit's outputs by the network
+    ``net = (x_mean, x_scale, w1, b1, w2, b2, w3, b3, gains)``: ``y`` of each car's
+    standardised features ``(x - x_mean)/x_scale`` and ``gains = (lambda_gain, mu_gain)``
+    give::
+
+        lambda_star_hat = clip(lambda_rls + lambda_gain*tanh(y0), slip_min, top)
+        mu_max_hat      = mu_rls*(1 + mu_gain*tanh(y1))
+        top             = min(lock_slip, max(s_max + reach, lambda_rls))
+
+    ``top`` the fit's own bound (``lambda_rls`` itself allowed: the prior before
+    ``min_samples`` may exceed it); the standard deviation stays the fit's."""
+    x_mean, x_scale, w1, b1, w2, b2, w3, b3, gains = net
     k = _grid_size(fit)
     weights = np.empty(k)
     peaks = np.empty((2, k))
@@ -354,8 +364,10 @@ def learned_update(state, fit, slip, mu, v, lag_gain, dt, net, out, lo, hi):
         _dense(w1, b1, x, h1, 1)
         _dense(w2, b2, h1, h2, 1)
         _dense(w3, b3, h2, y, 0)
-        out[i, P_LAMBDA] = min(max(y[0], fit[F_SLIP_MIN]), fit[F_LOCK])
-        out[i, P_MU] = max(y[1], 0.0)
+        lam = out[i, P_LAMBDA]
+        top = min(fit[F_LOCK], max(state[i, S_SLIP_MAX] + fit[F_REACH], lam))
+        out[i, P_LAMBDA] = min(max(lam + gains[0] * math.tanh(y[0]), fit[F_SLIP_MIN]), top)
+        out[i, P_MU] = out[i, P_MU] * (1.0 + gains[1] * math.tanh(y[1]))
 
 
 @nb.njit(cache=True, _nrt=False)

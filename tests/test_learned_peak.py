@@ -11,7 +11,7 @@ import pytest
 
 import envs  # noqa: F401  (registers the env)
 from agents.controllers import make_controller
-from envs.peak_estimator import WEIGHTS_DIR, LearnedPeakEstimator
+from envs.peak_estimator import FIT_DEFAULTS, WEIGHTS_DIR, LearnedPeakEstimator
 from train.peak_training import forward, train_peak_estimator
 
 ENV_ID = "QuarterCarBraking-v0"
@@ -20,11 +20,12 @@ SHIPPED = ("learned.npz", "learned_held_out.npz")
 # seeds from default_rng(0); these stops are drawn from seeds of their own).
 SEED = 2_000_003
 # lambda* RMSE bounds after 0.5 s of the stop, on the 8 stops of
-# test_learned_beats_its_bound (measured with the shipped learned.npz: 0.051 on
-# Burckhardt's random surfaces, 0.035 on lugre_pseudo_static; the rls fit's figures are
-# printed beside them). The fit's outputs are among the network's features, so a change
-# of envs.peak_kernel's fit moves these figures: retrain, then measure again.
-LAMBDA_RMSE_BOUND = {"burckhardt": 0.09, "lugre_pseudo_static": 0.08}
+# test_learned_beats_its_bound (measured with the shipped learned.npz: 0.062 on
+# Burckhardt's random surfaces, rls 0.048; 0.023 on lugre_pseudo_static, rls 0.040; the
+# rls fit's figures are printed beside them). The fit's outputs are among the network's
+# features, so a change of envs.peak_kernel's fit moves these figures: retrain, then
+# measure again.
+LAMBDA_RMSE_BOUND = {"burckhardt": 0.08, "lugre_pseudo_static": 0.04}
 
 
 def run_stops(estimator, model, n=8, steps=400, **kwargs):
@@ -55,8 +56,12 @@ def run_stops(estimator, model, n=8, steps=400, **kwargs):
 ])
 def test_learned_beats_its_bound_and_is_scored_beside_rls(model, kwargs):
     lam_hat, lam, mu_hat, mu = run_stops("learned", model, **kwargs)
-    rls_hat, lam_rls, *_ = run_stops("rls", model, **kwargs)
+    rls_hat, lam_rls, rls_mu_hat, _ = run_stops("rls", model, **kwargs)
     np.testing.assert_array_equal(lam, lam_rls)  # the same stops: the controller is blind
+    # the same fit under both, so the learned outputs are within the correction's bounds
+    gains = LearnedPeakEstimator().gains
+    assert np.all(np.abs(lam_hat - rls_hat) <= gains["lambda_gain"] + 1e-12)
+    assert np.all(np.abs(mu_hat / rls_mu_hat - 1.0) <= gains["mu_gain"] + 1e-12)
     learned = np.sqrt(np.mean((lam_hat - lam) ** 2))
     rls = np.sqrt(np.mean((rls_hat - lam) ** 2))
     print(f"{model}: lambda* RMSE learned {learned:.4f}, rls {rls:.4f}; mu_max rel. RMSE "
@@ -71,13 +76,13 @@ def test_compiled_network_is_the_numpy_forward_pass():
     env.reset(seed=5)
     batch = env.unwrapped._batch
     estimator = batch.peak
-    net = dict(zip(LearnedPeakEstimator.NET_KEYS, estimator.net, strict=True))
+    net = dict(zip(LearnedPeakEstimator.NET_KEYS, estimator.net[:-1], strict=True))
     checked = 0
     for t in range(1, 200):
         env.step(np.full((4, 1), -0.6))
         if (t - 1) % 4 == 0 and t > 20:  # a renewal period, after the fit's first samples
-            want = forward(net, batch.peak_features(), estimator.settings["slip_min"],
-                           estimator.settings["lock_slip"])
+            want = forward({**net, **estimator.gains}, batch.peak_features(),
+                           estimator.settings)
             np.testing.assert_allclose(batch.peak_values[:, :2], want, rtol=1e-12, atol=1e-12)
             checked += 1
     assert checked > 10
@@ -102,7 +107,8 @@ def _net(width=20):
     return {"x_mean": np.zeros(width), "x_scale": np.ones(width),
             "w1": rng.normal(size=(8, width)), "b1": np.zeros(8),
             "w2": rng.normal(size=(8, 8)), "b2": np.zeros(8),
-            "w3": rng.normal(size=(2, 8)), "b3": np.zeros(2)}
+            "w3": rng.normal(size=(2, 8)), "b3": np.zeros(2), "lambda_gain": 0.1,
+            "mu_gain": 0.2}
 
 
 def test_weights_file_errors_are_one_line(tmp_path):
@@ -111,6 +117,10 @@ def test_weights_file_errors_are_one_line(tmp_path):
         (_write(tmp_path / "keys.npz", **{k: v for k, v in _net().items() if k != "w3"}),
          "lacks.*w3"),
         (_write(tmp_path / "shape.npz", **_net(19)), "not a network from 20 features"),
+        (_write(tmp_path / "gains.npz", **{k: v for k, v in _net().items() if k != "mu_gain"}),
+         "lacks.*mu_gain"),
+        (_write(tmp_path / "mu_gain.npz", **{**_net(), "mu_gain": 1.5}),
+         "mu_gain 1.5.*0 <= mu_gain < 1"),
     ]
     for path, message in cases:
         with pytest.raises(ValueError, match=message) as err:
@@ -149,7 +159,7 @@ def test_a_short_training_run_writes_a_loadable_reproducible_file(tmp_path):
     with np.load(paths[0]) as a, np.load(paths[1]) as b:
         assert sorted(a.files) == sorted(b.files)
         assert all(np.array_equal(a[k], b[k]) for k in a.files)
-        assert float(a["fit_memory"]) == 2.0  # the fit's settings, RLSPeakEstimator's
+        assert float(a["fit_memory"]) == FIT_DEFAULTS["memory"]  # RLSPeakEstimator's
     estimator = LearnedPeakEstimator(paths[0])
     env = gym.make(ENV_ID, friction_model="burckhardt", surface="random", theta=1.0,
                    peak_estimator=estimator)

@@ -488,12 +488,13 @@ def drivers(controllers=None) -> tuple[str, ...]:
 
 @progress.timed
 def estimation_table(peak_estimator, out_dir, controllers=None, quick: bool = False,
-                     seed: int = 0) -> str | None:
+                     seed: int = 0, case_filter=None) -> str | None:
     """Roll out every case (:func:`steady_cases`, :func:`change_cases`) under each driving
     controller (:func:`drivers`) with ``peak_estimator`` (a name of ``PEAK_ESTIMATORS`` or
     an instance) and write the table (:func:`write_table`) into ``out_dir``, again after
     each rollout (the files hold the stops so far). Returns the Markdown, or None (said on
-    stderr) when the estimator cannot be made (``"learned"`` without its weights)."""
+    stderr) when the estimator cannot be made (``"learned"`` without its weights).
+    ``case_filter``: a predicate on :class:`Case`; only the cases it keeps run."""
     name = peak_estimator if isinstance(peak_estimator, str) else type(peak_estimator).__name__
     if isinstance(peak_estimator, str) and peak_estimator not in PEAK_ESTIMATORS:
         raise ValueError(f"peak_estimator must be one of {sorted(PEAK_ESTIMATORS)} or a "
@@ -508,6 +509,10 @@ def estimation_table(peak_estimator, out_dir, controllers=None, quick: bool = Fa
         raise ValueError(f"controllers {unknown} are not in agents.controllers.CONTROLLERS "
                          f"({sorted(CONTROLLERS)})")
     cases = steady_cases(quick) + change_cases(quick)
+    if case_filter is not None:
+        cases = [c for c in cases if case_filter(c)]
+        if not cases:
+            raise ValueError("case_filter keeps none of the estimation table's cases")
     models = list(dict.fromkeys(c.friction_model for c in cases))
     progress.compile_models(models)
     jobs = [(m, c) for m in models for c in controllers]

@@ -5,16 +5,24 @@ the true friction potential ``(lambda*, mu_max)`` (docs/model.md section 11).
 **Data** (:func:`collect`). Batches of ``cars`` stops on the native vector env with
 ``peak_estimator="rls"``, one road setting per batch in turn (:func:`training_roads`),
 ``v0 ~ U(10, 45)`` m/s, wheel-speed noise 0 or 3 % (``omega_noise=0.03`` with
-``observer={"tau_mu": 0.05}``) and one controller per batch (``slip_tracking`` at a target
-``U(0.05, 0.35)``, ``peak_seeking`` or ``peak_tracking_oracle``). Every ``every``-th
+``observer={"tau_mu": 0.05}``) and one controller per batch, drawn with the shares
+``CONTROLLER_SHARES``: ``peak_estimate_tracking`` (on the rls fit's outputs, the
+controller that uses the estimate) 40 %, ``slip_tracking`` at a target
+``U(0.05, 0.35)``, ``peak_seeking`` and ``peak_tracking_oracle`` 20 % each. Every ``every``-th
 period from the brake onset (the periods at which the kernel renews its outputs, the
 first included) and while the true speed exceeds 3 m/s, each car gives one sample: its
 features (``BrakingBatch.peak_features``) and its truth (``BrakingBatch.friction_potential``).
 
 **Network** (:func:`fit_network`). ``F -> 64 -> 64 -> 2`` with ``tanh`` hidden layers on
 the standardised features ``(x - x_mean)/x_scale`` (``x_scale``: the standard deviation,
-floored at 1e-3), trained by Adam (decoupled weight decay ``weight_decay``, a cosine learning-rate
-schedule) on::
+floored at 1e-3): a bounded correction ``y`` of the fit's outputs (:func:`forward`)::
+
+    lambda_hat = clip(lambda_rls + LAMBDA_GAIN*tanh(y0), slip_min, top)
+    mu_hat     = mu_rls*(1 + MU_GAIN*tanh(y1))
+    top        = min(lock_slip, max(s_max + reach, lambda_rls))
+
+The output layer starts at zero (the fit itself), and Adam (decoupled weight decay
+``weight_decay``, a cosine learning-rate schedule) trains it on::
 
     loss = mean((lambda_hat - lambda*)^2) + mean(((mu_hat - mu_max)/(mu_max + 0.05))^2)
 
@@ -22,7 +30,8 @@ over the training stops; the validation stops (a share ``val_share`` of the stop
 by stop) choose the best of the checkpoints taken every ``eval_every`` steps.
 
 The weights file (:func:`save_weights`, float64) holds the network's keys
-(``LearnedPeakEstimator.NET_KEYS``) and the fit's settings as ``fit_<name>``.
+(``LearnedPeakEstimator.NET_KEYS``), the gains ``lambda_gain`` and ``mu_gain`` and the
+fit's settings as ``fit_<name>``.
 ``seed`` fixes the data and the training (torch on one thread).
 """
 
@@ -40,7 +49,9 @@ from envs.peak_kernel import feature_width
 from envs.road import RandomSurface
 
 ENV_ID = "QuarterCarBraking-v0"
-CONTROLLER_NAMES = ("slip_tracking", "peak_seeking", "peak_tracking_oracle")
+CONTROLLER_NAMES = ("peak_estimate_tracking", "slip_tracking", "peak_seeking",
+                    "peak_tracking_oracle")
+CONTROLLER_SHARES = (0.4, 0.2, 0.2, 0.2)  # the probability of each, per batch
 TARGET_SLIPS = (0.05, 0.35)  # [-] slip_tracking's target, uniform per batch
 NOISES = (0.0, 0.03)  # omega_noise of a batch, each with probability 1/2
 NOISY_OBSERVER = {"tau_mu": 0.05}  # [s] the observer's mu_hat filter under noise
@@ -51,6 +62,9 @@ SEED_THETA = (1.0, 4.0)
 HELD_OUT_PRESETS = ("dry_cobblestone", "snow")  # and every magic_formula preset
 MU_FLOOR = 0.05  # the floor of the relative mu_max error in the loss
 HIDDEN = 64
+LAMBDA_GAIN = 0.05  # [-] the largest correction of the fit's lambda*
+MU_GAIN = 0.2  # [-] the largest relative correction of the fit's mu_max
+OVER_WEIGHT = 1.0  # the loss's weight of a lambda* above the truth (1 below it)
 
 
 def training_roads(held_out: bool = False) -> list[tuple[str, dict]]:
@@ -76,13 +90,15 @@ def held_out_roads() -> list[tuple[str, dict]]:
             ("magic_formula", {"surface": ("dry", "wet", "snow", "ice"), "theta": 1.0})]
 
 
-def _batch_plans(roads, stops: int, cars: int, rng: np.random.Generator) -> list[dict]:
-    """One plan per batch: its road (in turn), noise, controller and env seed."""
+def _batch_plans(roads, stops: int, cars: int, rng: np.random.Generator,
+                 shares=CONTROLLER_SHARES) -> list[dict]:
+    """One plan per batch: its road (in turn), noise, controller (``CONTROLLER_NAMES``
+    drawn with ``shares``) and env seed."""
     plans = []
     for b in range(-(-stops // cars)):
         model, kwargs = roads[b % len(roads)]
         noise = float(NOISES[int(rng.integers(len(NOISES)))])
-        controller = CONTROLLER_NAMES[int(rng.integers(len(CONTROLLER_NAMES)))]
+        controller = CONTROLLER_NAMES[int(rng.choice(len(CONTROLLER_NAMES), p=shares))]
         target = float(rng.uniform(*TARGET_SLIPS))
         plans.append({"road": b % len(roads), "model": model, "kwargs": kwargs,
                       "noise": noise, "controller": controller, "target_slip": target,
@@ -91,8 +107,9 @@ def _batch_plans(roads, stops: int, cars: int, rng: np.random.Generator) -> list
     return plans
 
 
-def _run_batch(plan: dict, every: int) -> dict[str, np.ndarray]:
-    """The samples of one batch's stops (module doc)."""
+def _run_batch(plan: dict, every: int, estimator="rls") -> dict[str, np.ndarray]:
+    """The samples of one batch's stops (module doc), the env's ``peak_estimator`` being
+    ``estimator``."""
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the env)
@@ -101,7 +118,7 @@ def _run_batch(plan: dict, every: int) -> dict[str, np.ndarray]:
     n = plan["cars"]
     env = gym.make_vec(
         ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
-        friction_model=plan["model"], v0=V0, peak_estimator="rls",
+        friction_model=plan["model"], v0=V0, peak_estimator=estimator,
         omega_noise=plan["noise"], observer=NOISY_OBSERVER if plan["noise"] > 0 else {},
         **plan["kwargs"])
     params = {"target_slip": plan["target_slip"]} if plan["controller"] == "slip_tracking" \
@@ -134,19 +151,21 @@ def _run_batch(plan: dict, every: int) -> dict[str, np.ndarray]:
 
 
 def collect(roads, stops: int, seed: int, cars: int = 8, every: int = 4,
-            progress=print) -> dict[str, np.ndarray]:
+            progress=print, estimator="rls",
+            shares=CONTROLLER_SHARES) -> dict[str, np.ndarray]:
     """The samples of ``stops`` stops on ``roads`` (module doc): ``features[N, F]``,
     ``lambda_star``, ``mu_max`` (the truth), ``stop`` (its index), ``road`` (into
-    ``roads``), ``noise``, ``time`` [s] since the onset, ``v`` [m/s]."""
+    ``roads``), ``noise``, ``time`` [s] since the onset, ``v`` [m/s]; the env's
+    ``peak_estimator`` is ``estimator``, the controllers drawn with ``shares``."""
     for name, value, low in (("stops", stops, 1), ("cars", cars, 1), ("every", every, 1)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
-    plans = _batch_plans(roads, stops, cars, np.random.default_rng(seed))
+    plans = _batch_plans(roads, stops, cars, np.random.default_rng(seed), shares)
     parts = []
     start = time.perf_counter()
     first_stop = 0
     for b, plan in enumerate(plans):
-        part = _run_batch(plan, every)
+        part = _run_batch(plan, every, estimator)
         part["stop"] = first_stop + part.pop("car")
         part["road"] = np.full(part["stop"].size, plan["road"])
         part["noise"] = np.full(part["stop"].size, plan["noise"])
@@ -174,19 +193,26 @@ def standardisation(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return features.mean(axis=0), np.maximum(features.std(axis=0), 1e-3)
 
 
-def forward(net: dict, features: np.ndarray, slip_min: float, lock_slip: float) -> np.ndarray:
-    """The network's ``(lambda_star_hat, mu_max_hat)`` of each row (numpy, float64), kept
-    in ``[slip_min, lock_slip]`` and ``>= 0`` as the compiled kernel keeps them."""
+def forward(net: dict, features: np.ndarray, settings: dict) -> np.ndarray:
+    """The learned estimator's ``(lambda_star_hat, mu_max_hat)`` of each row (numpy,
+    float64), as :func:`envs.peak_kernel.learned_update` computes them (module doc):
+    ``net`` the network's keys and ``lambda_gain``, ``mu_gain``; ``settings`` the fit's
+    (``slip_min``, ``lock_slip``, ``reach``)."""
+    k = GRID_SIZE
     x = (features - net["x_mean"]) / net["x_scale"]
     h = np.tanh(x @ net["w1"].T + net["b1"])
     h = np.tanh(h @ net["w2"].T + net["b2"])
     y = h @ net["w3"].T + net["b3"]
-    return np.column_stack([np.clip(y[:, 0], slip_min, lock_slip), np.maximum(y[:, 1], 0.0)])
+    lam_rls, mu_rls, slip_max = features[:, k], features[:, k + 1], features[:, k + 7]
+    top = np.minimum(settings["lock_slip"], np.maximum(slip_max + settings["reach"], lam_rls))
+    lam = np.minimum(np.maximum(lam_rls + net["lambda_gain"] * np.tanh(y[:, 0]),
+                                settings["slip_min"]), top)
+    return np.column_stack([lam, mu_rls * (1.0 + net["mu_gain"] * np.tanh(y[:, 1]))])
 
 
 def fit_network(data: dict, train: np.ndarray, val: np.ndarray, seed: int, steps: int = 4000,
                 batch_size: int = 1024, lr: float = 3e-3, weight_decay: float = 1e-4,
-                eval_every: int = 250,
+                eval_every: int = 250, over_weight: float = OVER_WEIGHT,
                 progress=print) -> tuple[dict, list[dict]]:
     """The network's weights (float64 arrays by ``NET_KEYS``) trained on the samples
     ``train`` (a mask), the best on ``val`` of the checkpoints, and the history."""
@@ -196,7 +222,13 @@ def fit_network(data: dict, train: np.ndarray, val: np.ndarray, seed: int, steps
     torch.manual_seed(seed)
     x_mean, x_scale = standardisation(data["features"][train])
     x = (data["features"] - x_mean) / x_scale
-    y = np.column_stack([data["lambda_star"], data["mu_max"]])
+    k = GRID_SIZE
+    fit = FIT_DEFAULTS
+    lam_rls, mu_rls = data["features"][:, k], data["features"][:, k + 1]
+    top = np.minimum(fit["lock_slip"], np.maximum(data["features"][:, k + 7] + fit["reach"],
+                                                  lam_rls))
+    # per sample: the truth, then what the correction acts on and its bound
+    y = np.column_stack([data["lambda_star"], data["mu_max"], lam_rls, mu_rls, top])
     xt = torch.as_tensor(x[train], dtype=torch.float32)
     yt = torch.as_tensor(y[train], dtype=torch.float32)
     xv = torch.as_tensor(x[val], dtype=torch.float32)
@@ -205,27 +237,34 @@ def fit_network(data: dict, train: np.ndarray, val: np.ndarray, seed: int, steps
     net = torch.nn.Sequential(torch.nn.Linear(width, HIDDEN), torch.nn.Tanh(),
                               torch.nn.Linear(HIDDEN, HIDDEN), torch.nn.Tanh(),
                               torch.nn.Linear(HIDDEN, 2))
-    with torch.no_grad():
-        net[4].bias.copy_(yt.mean(dim=0))
+    with torch.no_grad():  # the fit itself to begin with
+        net[4].weight.zero_()
+        net[4].bias.zero_()
     optimiser = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=steps)
     generator = torch.Generator().manual_seed(seed)
 
-    def loss_of(pred, target):
-        lam = (pred[:, 0] - target[:, 0]) ** 2
-        mu = ((pred[:, 1] - target[:, 1]) / (target[:, 1] + MU_FLOOR)) ** 2
+    def loss_of(out, target):
+        lam_hat = torch.minimum(torch.clamp(target[:, 2] + LAMBDA_GAIN * torch.tanh(out[:, 0]),
+                                            min=fit["slip_min"]), target[:, 4])
+        mu_hat = target[:, 3] * (1.0 + MU_GAIN * torch.tanh(out[:, 1]))
+        over = lam_hat - target[:, 0]
+        lam = torch.where(over > 0.0, over_weight, 1.0) * over ** 2
+        mu = ((mu_hat - target[:, 1]) / (target[:, 1] + MU_FLOOR)) ** 2
         return lam.mean() + mu.mean(), lam.mean().sqrt(), mu.mean().sqrt()
 
     def weights():
         layers = (net[0], net[2], net[4])
-        out = {"x_mean": x_mean, "x_scale": x_scale}
+        out = {"x_mean": x_mean, "x_scale": x_scale, "lambda_gain": LAMBDA_GAIN,
+               "mu_gain": MU_GAIN}
         for j, layer in enumerate(layers, start=1):
             out[f"w{j}"] = layer.weight.detach().numpy().astype(np.float64)
             out[f"b{j}"] = layer.bias.detach().numpy().astype(np.float64)
         return out
 
     history: list[dict] = []
-    best, best_loss = weights(), np.inf
+    with torch.no_grad():  # the fit itself, the checkpoint to beat
+        best, best_loss = weights(), float(loss_of(net(xv), yv)[0]) if xv.shape[0] else np.inf
     start = time.perf_counter()
     for step in range(1, steps + 1):
         rows = torch.randint(0, xt.shape[0], (min(batch_size, xt.shape[0]),),
@@ -252,10 +291,12 @@ def fit_network(data: dict, train: np.ndarray, val: np.ndarray, seed: int, steps
 
 
 def save_weights(path: Path, net: dict, settings: dict | None = None) -> Path:
-    """The weights file of :class:`LearnedPeakEstimator` (float64): the network's keys and
-    the fit's ``settings`` (default: ``RLSPeakEstimator().settings``) as ``fit_<name>``."""
+    """The weights file of :class:`LearnedPeakEstimator` (float64): the network's keys, the
+    gains and the fit's ``settings`` (default: ``RLSPeakEstimator().settings``) as
+    ``fit_<name>``."""
     settings = RLSPeakEstimator().settings if settings is None else settings
-    arrays = {k: np.asarray(net[k], dtype=np.float64) for k in LearnedPeakEstimator.NET_KEYS}
+    keys = LearnedPeakEstimator.NET_KEYS + LearnedPeakEstimator.GAIN_KEYS
+    arrays = {k: np.asarray(net[k], dtype=np.float64) for k in keys}
     arrays.update({f"fit_{k}": np.float64(v) for k, v in settings.items()})
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -274,8 +315,7 @@ def errors(data: dict, rows: np.ndarray, net: dict | None) -> dict:
     t, stop = data["time"], data["stop"]
     predictions = {"rls": data["features"][:, k:k + 2]}
     if net is not None:
-        predictions["learned"] = forward(net, data["features"], FIT_DEFAULTS["slip_min"],
-                                         FIT_DEFAULTS["lock_slip"])
+        predictions["learned"] = forward(net, data["features"], FIT_DEFAULTS)
     late = rows & (t >= 0.5)
     first = np.zeros_like(rows)
     ids, at = np.unique(stop[late], return_index=True)
