@@ -64,7 +64,6 @@ MU_FLOOR = 0.05  # the floor of the relative mu_max error in the loss
 HIDDEN = 64
 LAMBDA_GAIN = 0.05  # [-] the largest correction of the fit's lambda*
 MU_GAIN = 0.2  # [-] the largest relative correction of the fit's mu_max
-OVER_WEIGHT = 1.0  # the loss's weight of a lambda* above the truth (1 below it)
 
 
 def training_roads(held_out: bool = False) -> list[tuple[str, dict]]:
@@ -212,7 +211,7 @@ def forward(net: dict, features: np.ndarray, settings: dict) -> np.ndarray:
 
 def fit_network(data: dict, train: np.ndarray, val: np.ndarray, seed: int, steps: int = 4000,
                 batch_size: int = 1024, lr: float = 3e-3, weight_decay: float = 1e-4,
-                eval_every: int = 250, over_weight: float = OVER_WEIGHT,
+                eval_every: int = 250,
                 progress=print) -> tuple[dict, list[dict]]:
     """The network's weights (float64 arrays by ``NET_KEYS``) trained on the samples
     ``train`` (a mask), the best on ``val`` of the checkpoints, and the history."""
@@ -248,8 +247,7 @@ def fit_network(data: dict, train: np.ndarray, val: np.ndarray, seed: int, steps
         lam_hat = torch.minimum(torch.clamp(target[:, 2] + LAMBDA_GAIN * torch.tanh(out[:, 0]),
                                             min=fit["slip_min"]), target[:, 4])
         mu_hat = target[:, 3] * (1.0 + MU_GAIN * torch.tanh(out[:, 1]))
-        over = lam_hat - target[:, 0]
-        lam = torch.where(over > 0.0, over_weight, 1.0) * over ** 2
+        lam = (lam_hat - target[:, 0]) ** 2
         mu = ((mu_hat - target[:, 1]) / (target[:, 1] + MU_FLOOR)) ** 2
         return lam.mean() + mu.mean(), lam.mean().sqrt(), mu.mean().sqrt()
 
