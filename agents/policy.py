@@ -33,8 +33,10 @@ class LearnedPolicy:
 
     @property
     def env_kwargs(self) -> dict:
-        """The env config keys its observation needs (``{"peak_estimator": "rls"}``)."""
-        return dict(self.interface.inputs.env_kwargs)
+        """The env config keys its observation needs: those it was trained with
+        (``{"peak_estimator": "rls"}``), and ``peak_estimator`` None when it was trained
+        without (the observation's width)."""
+        return {"peak_estimator": None, **dict(self.interface.inputs.env_kwargs)}
 
     @property
     def has_memory(self) -> bool:

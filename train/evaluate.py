@@ -109,14 +109,14 @@ def run_episode(policy_spec: str, scenario: Scenario, seed: int,
     ``scenario.max_time`` seconds. A learned policy whose interface fixes the env's
     action mode (``action_mode``: valve policies) runs the scenario in that mode
     (:func:`in_action_mode`); the row's ``action_mode`` says which ran. ``env_kwargs``:
-    config keys set on top of the scenario's (``{"peak_estimator": "rls"}``), after those
-    a learned policy's observation needs (its ``env_kwargs``)."""
+    config keys set on top of the scenario's (``{"peak_estimator": "rls"}``); a learned
+    policy's env has the keys its observation needs (its ``env_kwargs``) on top."""
     if policy_spec not in CONTROLLERS:
         policy = load_policy(policy_spec, None) if policy is None else policy
         own = getattr(policy, "action_mode", None)
         if own is not None and own != scenario.action_mode:
             scenario = in_action_mode([scenario], own)[0]
-        env_kwargs = {**getattr(policy, "env_kwargs", {}), **(env_kwargs or {})}
+        env_kwargs = {**(env_kwargs or {}), **getattr(policy, "env_kwargs", {})}
     periods = round(scenario.max_time / envs.default_config()["control_dt"])
     env = gym.make(envs.ENV_ID, max_episode_steps=periods,
                    render_mode="rgb_array" if video else None,
