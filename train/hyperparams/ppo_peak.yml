@@ -9,15 +9,15 @@ QuarterCarBraking-v0:
   env_kwargs: {reward_energy_weight: 1.0, peak_estimator: rls}  # shaping; the peak slots
   interface:
     kind: estimate_residual
-    offset: 0.05                            # [-]: the tracked target's offset at u = 1
+    offset: 0.03                            # [-]: the tracked target's offset at u = 1
     scale_observations: true
     history: 3                              # mu_hat's answer to slip changes
   n_steps: 128
   batch_size: 1280                          # 4 minibatches of the 128 x 40 steps
   n_epochs: 5
-  learning_rate: 3.0e-4
+  learning_rate: 1.0e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-  policy_kwargs: {net_arch: [64, 64], log_std_init: -1.5}
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -2.5}  # small residuals from the start
