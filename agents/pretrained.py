@@ -130,7 +130,10 @@ def load_pretrained(name: str = "ppo", env=None):
     ``predict(observation, state=None, episode_start=None, deterministic=True)``, for one
     observation or a batch, returning the actions of its ``action_mode`` (the card's
     too): pressure actions for the default config, valve actions for an env made with
-    ``action_mode="valve", actuator="hydraulic"`` (``"ppo_valve"``).
+    ``action_mode="valve", actuator="hydraulic"`` (``"ppo_valve"``). Its env needs the
+    card's ``env_kwargs`` (``{"peak_estimator": "rls"}``: the observation it was trained
+    on; ``policy.env_kwargs`` too): made for an env without them, or given another
+    observation, it says so in one line.
 
     Its memory (input history, the seeker's state) belongs to one stop. Made for ``env``
     (a single env, the native vector env or the SB3 adapter), it learns of that env's

@@ -18,9 +18,10 @@ from agents.adapters import (
     DirectAdapter,
     RateAdapter,
     ResidualAdapter,
+    adapter_class,
     register_adapter,
 )
-from agents.controllers import PeakSeeking
+from agents.controllers import PeakSeeking, make_controller
 from agents.inputs import Inputs, ObservationScale
 from agents.interface_vec_env import InterfaceVecEnv
 from agents.interfaces import AgentInterface, interface_from_dict, saved_interface
@@ -152,7 +153,8 @@ def test_each_kind_s_spaces_mode_and_memory(kind, shape, action_space, mode, mem
 
 @pytest.mark.parametrize("record, match", [
     ({"kind": "slip_target", "version": 2, "inputs": {}, "adapter": {}},
-     r"unknown interface kind 'slip_target'; valid: \['direct', 'rate', 'residual'\]"),
+     r"unknown interface kind 'slip_target'; valid: \['direct', 'estimate_residual', 'rate', "
+     r"'residual'\]"),
     ({"kind": "rate", "version": 3, "inputs": {}, "adapter": {}},
      "agent interface version must be 2, got 3"),
     ({"kind": "rate", "version": "2", "inputs": {}, "adapter": {}},
@@ -195,9 +197,10 @@ def test_format_1_records_of_every_kept_kind_load():
     assert rate == INTERFACES["rate"]
 
 
-def test_the_registry_holds_the_three_kinds_and_refuses_a_clash():
+def test_the_registry_holds_the_four_kinds_and_refuses_a_clash():
     assert {k: c.__name__ for k, c in ADAPTERS.items()} == {
-        "direct": "DirectAdapter", "rate": "RateAdapter", "residual": "ResidualAdapter"}
+        "direct": "DirectAdapter", "rate": "RateAdapter", "residual": "ResidualAdapter",
+        "estimate_residual": "EstimateResidualAdapter"}
     assert register_adapter(RateAdapter) is RateAdapter  # the same class again: no change
 
     class OtherRate(RateAdapter):
@@ -213,7 +216,7 @@ def test_the_registry_holds_the_three_kinds_and_refuses_a_clash():
 
     with pytest.raises(ValueError, match="Nameless.kind must be a non-empty string"):
         register_adapter(Nameless)
-    assert set(ADAPTERS) == {"direct", "rate", "residual"}
+    assert set(ADAPTERS) == {"direct", "rate", "residual", "estimate_residual"}
 
 
 class CappedPressure(Adapter):
@@ -279,3 +282,42 @@ def test_a_plug_in_adapter_trains_saves_and_loads_through_the_registry(plug_in):
     policy = LearnedPolicy(Full(), interface_from_dict(interface.to_dict()))
     action, _ = policy.predict(obs[0], episode_start=np.ones(1, bool))
     assert action.tolist() == [np.float32(0.2)]
+
+
+@pytest.mark.parametrize("valves", [False, True])
+def test_an_estimate_residual_of_zero_is_peak_estimate_tracking(valves):
+    """``u = 0`` (the class 1 on the valves) drives a stop exactly as
+    ``peak_estimate_tracking`` does, action for action; the record round-trips."""
+    from agents.adapters import EstimateResidualAdapter
+
+    modes = {"action_mode": "valve", "actuator": "hydraulic"} if valves else {}
+    config = dict(friction_model="burckhardt", surface="wet_asphalt", theta=1.0, v0=20.0,
+                  peak_estimator="rls", **modes)
+    actions = []
+    for use_adapter in (True, False):
+        env = gym.make("QuarterCarBraking-v0", **config)
+        adapter = adapter_class("estimate_residual").from_config(
+            {"offset": 0.03}, env.unwrapped.config)
+        tracker = make_controller("peak_estimate_tracking", env)
+        obs, _ = env.reset(seed=0)
+        adapter.reset(np.ones(1, dtype=bool))
+        taken = []
+        for _ in range(300):
+            if use_adapter:
+                zero = np.ones((1, 1)) if valves else np.zeros((1, 1))
+                action = adapter.to_env(obs[None, :], zero)[0]
+            else:
+                action, _ = tracker.predict(obs)
+            taken.append(np.asarray(action).copy())
+            obs, _, terminated, _, _ = env.step(action)
+            if terminated:
+                break
+        actions.append(np.array(taken))
+    np.testing.assert_array_equal(actions[0], actions[1])
+    assert EstimateResidualAdapter.from_dict(adapter.to_dict()) == adapter
+
+
+def test_an_estimate_residual_needs_the_estimator():
+    with pytest.raises(ValueError, match="'estimate_residual' needs a peak estimator"):
+        adapter_class("estimate_residual").from_config({"offset": 0.03},
+                                                       resolve_config({}))

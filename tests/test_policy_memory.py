@@ -58,7 +58,11 @@ POLICIES = [(name, {"peak_estimator": "rls"} if name == "peak_estimate_tracking"
 POLICIES += [("rule_based valves", VALVES, lambda env: make_controller("rule_based", env)),
              ("peak_seeking valves", VALVES, lambda env: make_controller("peak_seeking", env)),
              ("shipped ppo", {}, lambda env: load_pretrained("ppo", env=env)),
-             ("shipped ppo_valve", VALVES, lambda env: load_pretrained("ppo_valve", env=env))]
+             ("shipped ppo_valve", VALVES, lambda env: load_pretrained("ppo_valve", env=env)),
+             ("shipped ppo_peak", {"peak_estimator": "rls"},
+              lambda env: load_pretrained("ppo_peak", env=env)),
+             ("shipped ppo_peak_valve", {**VALVES, "peak_estimator": "rls"},
+              lambda env: load_pretrained("ppo_peak_valve", env=env))]
 
 
 @pytest.mark.parametrize("config, make_policy", [p[1:] for p in POLICIES],

@@ -104,3 +104,25 @@ def test_demo_refuses_a_run_of_no_steps(tmp_path):
     from train.__main__ import main
 
     assert main(["demo", "--timesteps", "0", "--out", str(tmp_path / "x")]) == 2
+
+
+@pytest.mark.parametrize("name", ["ppo_peak", "ppo_peak_valve"])
+def test_a_peak_policy_names_the_env_it_needs(name):
+    """A policy trained on the peak estimator's slots says in one line, made for an env
+    without them or given five entries, which env config it needs (its card's
+    ``env_kwargs``); with it, it acts."""
+    card = pretrained_card(name)
+    assert card["env_kwargs"] == {"peak_estimator": "rls"}
+    modes = {"action_mode": "valve", "actuator": "hydraulic"} if card["action_mode"] == "valve" else {}
+    plain = gym.make(envs.ENV_ID, v0=15.0, **modes)
+    with pytest.raises(ValueError, match=r"trained on the observation .*8 entries.*"
+                                         r"peak_estimator='rls'"):
+        load_pretrained(name, env=plain)
+    obs, _ = plain.reset(seed=0)
+    with pytest.raises(ValueError, match=r"got 5 entries: make its env with peak_estimator='rls'"):
+        load_pretrained(name).predict(obs, episode_start=[True])
+    env = gym.make(envs.ENV_ID, v0=15.0, **modes, **card["env_kwargs"])
+    policy = load_pretrained(name, env=env)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs)
+    assert env.action_space.contains(action if card["action_mode"] == "pressure" else int(action))

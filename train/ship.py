@@ -7,7 +7,8 @@ Copies the model to ``agents/policies/<name>.zip`` and writes ``<name>.json``: t
 algorithm, the command that reproduces it, its training steps and wall-clock time (from
 the run folder's ``run.json`` and ``timing.json`` when present), its agent interface
 (``agent_interface``: :mod:`agents.interfaces`), the env's action mode its actions are
-for, and its standard-suite figures measured here (in that mode): per
+for, the env config keys its observation needs (``env_kwargs``: ``{"peak_estimator":
+"rls"}``), and its standard-suite figures measured here (in that mode): per
 friction model mean and worst distance ratio and locked fraction, and the stopping
 distance of every scenario (tests recompute one of them). A shipped policy of that name
 is replaced only with ``--overwrite``.
@@ -66,6 +67,7 @@ def ship(model: Path, name: str, command: str, overwrite: bool = False) -> dict:
         "timesteps": run.get("timesteps"), "hyperparams": run.get("hyperparams"),
         "agent_interface": None if interface is None else interface.to_dict(),
         "action_mode": getattr(policy, "action_mode", None) or "pressure",
+        "env_kwargs": getattr(policy, "env_kwargs", {}),
         "standard_suite": summary,
         "scenario_distance_m": {r["scenario"]: r["stopping_distance_m"] for r in rows},
     }
