@@ -113,7 +113,8 @@ def test_a_peak_policy_names_the_env_it_needs(name):
     ``env_kwargs``); with it, it acts."""
     card = pretrained_card(name)
     assert card["env_kwargs"] == {"peak_estimator": "rls"}
-    modes = {"action_mode": "valve", "actuator": "hydraulic"} if card["action_mode"] == "valve" else {}
+    valves = card["action_mode"] == "valve"
+    modes = {"action_mode": "valve", "actuator": "hydraulic"} if valves else {}
     plain = gym.make(envs.ENV_ID, v0=15.0, **modes)
     with pytest.raises(ValueError, match=r"trained on the observation .*8 entries.*"
                                          r"peak_estimator='rls'"):

@@ -154,7 +154,8 @@ def agent_interface(keys: dict | None, groups: list[dict], n_envs: int, seed: in
     (:data:`agents.adapters.ADAPTERS`), built from the kind's keys for the training
     groups' env config, and the inputs: ``history``, with ``scale_observations`` the
     scaling :func:`measure_obs_scale` measures, and the observation's names with the
-    ``OBSERVATION_KEYS`` of the groups' config that give them. A resumed model keeps the interface it was
+    ``OBSERVATION_KEYS`` of the groups' config that give them. A resumed model keeps the
+    interface it was
     trained with (``saved``), its scaling included."""
     if keys is None:
         return None
