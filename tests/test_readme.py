@@ -191,7 +191,8 @@ def test_the_demo_s_phases_share_one_clock_with_its_evaluation(documented_runs):
     done = runs[DEMO_PRETRAINED]
     assert done.returncode == 0, done.stderr[-2000:]
     assert ("| friction_model | full_pressure | peak_seeking | rule_based | shipped_ppo | "
-            "shipped_ppo_valve | slip_tracking |") in done.stdout
+            "shipped_ppo_peak | shipped_ppo_peak_valve | shipped_ppo_valve | slip_tracking |"
+            ) in done.stdout
     assert not stamped_messages(done.stdout)
     assert (folder / "runs" / "demo_pretrained" / "evaluation" / "distance_ratio.png").exists()
     text = [m for _, m in stamped_messages(done.stderr)]
