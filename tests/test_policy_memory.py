@@ -65,8 +65,14 @@ POLICIES += [("rule_based valves", VALVES, lambda env: make_controller("rule_bas
               lambda env: load_pretrained("ppo_peak_valve", env=env))]
 
 
-@pytest.mark.parametrize("config, make_policy", [p[1:] for p in POLICIES],
-                         ids=[p[0] for p in POLICIES])
+# The peak policies' ten stops twice (about 10 s each) run with the slow tests; their
+# adapter's rows are checked in the default set by the batch test below.
+SLOW_REUSE = ("shipped ppo_peak", "shipped ppo_peak_valve")
+
+
+@pytest.mark.parametrize("config, make_policy", [
+    pytest.param(*p[1:], marks=[pytest.mark.slow] if p[0] in SLOW_REUSE else [])
+    for p in POLICIES], ids=[p[0] for p in POLICIES])
 def test_a_reused_policy_drives_every_stop_as_a_fresh_one(config, make_policy):
     runs, fresh = _reused_and_fresh(make_policy, config)
     for k, (reused, new) in enumerate(zip(runs, fresh, strict=True)):

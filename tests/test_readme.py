@@ -99,8 +99,8 @@ LANES = (
             "python -m train train --algo recurrent_ppo --models parameter_based --seed 0 "
             "--timesteps 1000 --out runs/recurrent_ppo",
         "python -m train peak-estimator --out runs/peak_estimator --seed 0":
-            "python -m train peak-estimator --out runs/peak_estimator --seed 0 --stops 12 "
-            "--steps 20",
+            "python -m train peak-estimator --out runs/peak_estimator --seed 0 --stops 4 "
+            "--steps 10",
         "python -m train demo --pretrained": DEMO_PRETRAINED,
         "python -m train demo":
             "python -m train demo --timesteps 2000 --suite quick --out runs/demo",
