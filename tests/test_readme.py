@@ -196,12 +196,13 @@ def test_the_demo_s_phases_share_one_clock_with_its_evaluation(documented_runs):
     assert not stamped_messages(done.stdout)
     assert (folder / "runs" / "demo_pretrained" / "evaluation" / "distance_ratio.png").exists()
     text = [m for _, m in stamped_messages(done.stderr)]
-    assert text[0].startswith("demo: evaluating pretrained:ppo, pretrained:ppo_valve, "
+    assert text[0].startswith("demo: evaluating pretrained:ppo, pretrained:ppo_peak, "
+                              "pretrained:ppo_peak_valve, pretrained:ppo_valve, "
                               "slip_tracking, peak_seeking")
-    assert any(m.startswith("evaluating 6 policies on the 3 scenarios") for m in text)
+    assert any(m.startswith("evaluating 8 policies on the 3 scenarios") for m in text)
     assert any(m.startswith("plotting 4 figures") for m in text)
     assert text[-1].startswith("demo: done")
-    assert bar_counts(done.stderr, "evaluate quick")[-1] == (18, 18)
+    assert bar_counts(done.stderr, "evaluate quick")[-1] == (24, 24)
 
 
 @pytest.mark.parametrize("package", PACKAGES)
