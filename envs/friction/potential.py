@@ -17,6 +17,7 @@ from .base import FrictionModel
 from .presets import SurfaceFrictionModel
 
 SPEEDS = np.linspace(0.0, 60.0, 241)  # [m/s] the tables' speeds (0.25 m/s apart)
+KEPT_ROADS = 1024  # roads whose tables are kept (randomised roads draw a new one per stop)
 _STEP = SPEEDS[1] - SPEEDS[0]
 
 
@@ -24,8 +25,9 @@ class FrictionPotential:
     """``lambda*`` and ``mu_max`` of each car of a batch, at its speed and road.
 
     ``model``: the friction model; ``lock_slip``: the bound of the best slip. The tables
-    of a road are built once (``peaks`` at the 241 speeds) and kept; :meth:`at` looks up
-    every car, building a car's tables again only where its road changed."""
+    of a road are built once (``peaks`` at the 241 speeds) and kept (the last
+    ``KEPT_ROADS``); :meth:`at` looks up every car, building a car's tables again only where
+    its road changed."""
 
     def __init__(self, model: FrictionModel, lock_slip: float) -> None:
         self.model = model
@@ -41,6 +43,8 @@ class FrictionPotential:
         parameter record ``record``, ``Simulator.surface_params[i]``)."""
         key = (float(theta),) if record is None else (float(theta), *map(float, record))
         if key not in self._tables:
+            if len(self._tables) >= KEPT_ROADS:
+                self._tables.clear()  # the cars' own rows are kept in _lam and _mu
             model = self.model
             if record is not None and self.surfaces:
                 model = model.with_record(record)
