@@ -312,8 +312,35 @@ def check_valve_steps(steps) -> tuple[float, float] | None:
     raise ValueError(f"valve_steps must be two numbers > 0 [psi], got {steps!r}")
 
 
+class TargetResidual(Adapter):
+    """What the residual kinds share: the network's action as a residual ``u`` in
+    [-1, 1] (on the valves ``a = u + 1`` in ``Discrete(3)``), and a controller's pressure
+    as the env's action (a pressure action, or with ``valve_steps`` valve actions).
+    A subclass sets ``action_mode``, ``valve_steps`` and ``p_max``."""
+
+    @property
+    def action_space(self) -> spaces.Space:
+        return action_space(self.action_mode)
+
+    def residual(self, action) -> np.ndarray:
+        """The residual ``u`` in [-1, 1] of the network's ``action``: clipped, or on the
+        valves the class minus one."""
+        u = np.asarray(action, dtype=np.float64).reshape(-1)
+        if self.valve_steps is None:
+            return np.clip(u, -1.0, 1.0)
+        check_valves(u[:, None])
+        return u - VALVE_HOLD
+
+    def env_action(self, rows: np.ndarray, pressure: np.ndarray) -> np.ndarray:
+        """The env's actions for the pressures [psi] in ``[0, p_max]`` at the
+        observations ``rows``: pressure actions or, on the valves, valve actions."""
+        if self.valve_steps is None:
+            return box_action(pressure, self.p_max)
+        return valve_action(pressure, rows[:, OBS_PRESSURE] * self.p_max, *self.valve_steps)
+
+
 @register_adapter
-class ResidualAdapter(Adapter):
+class ResidualAdapter(TargetResidual):
     """Residual actions on ``peak_seeking`` (module doc): a nudge of ``rate`` [1/s] and an
     offset ``offset`` [-] at ``u = 1``, for a car of ``p_max`` [psi], ``control_dt`` [s]
     and ``lock_slip`` [-]; on the valves when ``valve_steps`` (build, dump [psi per
@@ -337,10 +364,6 @@ class ResidualAdapter(Adapter):
                                  "lock_slip": self.lock_slip})
         self.seeker = PeakSeeking(config)
 
-    @property
-    def action_space(self) -> spaces.Space:
-        return action_space(self.action_mode)
-
     def reset(self, starts):
         self.seeker.clear(starts)
 
@@ -351,24 +374,13 @@ class ResidualAdapter(Adapter):
         target = (self.seeker.target - TARGET_CENTER) / TARGET_SPREAD
         return np.column_stack([target, climb]).astype(np.float32)
 
-    def residual(self, action) -> np.ndarray:
-        """The residual ``u`` in [-1, 1] of the network's ``action``: clipped, or on the
-        valves the class minus one."""
-        u = np.asarray(action, dtype=np.float64).reshape(-1)
-        if self.valve_steps is None:
-            return np.clip(u, -1.0, 1.0)
-        check_valves(u[:, None])
-        return u - VALVE_HOLD
-
     def to_env(self, obs, action):
         """The targets moved by ``rate*dt*u``, then the PI to the target plus
         ``offset*u``: pressure actions or, on the valves, valve actions."""
         rows = np.asarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
         u = self.residual(action)
-        pressure = self.seeker.track(rows, self.rate * self.dt * u, self.offset * u)
-        if self.valve_steps is None:
-            return box_action(pressure, self.p_max)
-        return valve_action(pressure, rows[:, OBS_PRESSURE] * self.p_max, *self.valve_steps)
+        return self.env_action(rows, self.seeker.track(rows, self.rate * self.dt * u,
+                                                       self.offset * u))
 
     def to_dict(self) -> dict:
         return {"rate": self.rate, "offset": self.offset, "p_max": self.p_max,
@@ -417,7 +429,7 @@ class ResidualAdapter(Adapter):
 
 
 @register_adapter
-class EstimateResidualAdapter(Adapter):
+class EstimateResidualAdapter(TargetResidual):
     """Residual actions on ``peak_estimate_tracking`` (module doc): the tracked target's
     offset ``offset`` [-] at ``u = 1``, for a car of ``p_max`` [psi], ``control_dt`` [s]
     and ``lock_slip`` [-]; on the valves when ``valve_steps`` (build, dump [psi per
@@ -438,31 +450,16 @@ class EstimateResidualAdapter(Adapter):
                                  "lock_slip": self.lock_slip, "peak_estimator": "rls"})
         self.tracker = PeakEstimateTracking(config)
 
-    @property
-    def action_space(self) -> spaces.Space:
-        return action_space(self.action_mode)
-
     def reset(self, starts):
         self.tracker.clear(starts)
-
-    def residual(self, action) -> np.ndarray:
-        """The residual ``u`` in [-1, 1] of the network's ``action``: clipped, or on the
-        valves the class minus one."""
-        u = np.asarray(action, dtype=np.float64).reshape(-1)
-        if self.valve_steps is None:
-            return np.clip(u, -1.0, 1.0)
-        check_valves(u[:, None])
-        return u - VALVE_HOLD
 
     def to_env(self, obs, action):
         """The tracker's PI to its target plus ``offset*u``: pressure actions or, on the
         valves, valve actions."""
         rows = np.asarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
         u = self.residual(action)
-        pressure = np.clip(self.tracker.track(rows, self.offset * u), 0.0, self.p_max)
-        if self.valve_steps is None:
-            return box_action(pressure, self.p_max)
-        return valve_action(pressure, rows[:, OBS_PRESSURE] * self.p_max, *self.valve_steps)
+        return self.env_action(rows, np.clip(self.tracker.track(rows, self.offset * u), 0.0,
+                                             self.p_max))
 
     def to_dict(self) -> dict:
         return {"offset": self.offset, "p_max": self.p_max, "control_dt": self.dt,

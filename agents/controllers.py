@@ -383,7 +383,7 @@ class PeakEstimateTracking(SlipTracking):
         step = self.target_rate * self.dt
         target += np.clip(wanted - target, -step, step)
         count += 1.0
-        tracked = np.clip(target + offset, self.S_MIN, self.s_max) if np.any(offset) else target
+        tracked = np.clip(target + offset, self.S_MIN, self.s_max)  # target itself is within
         self.target_slip = tracked + self.dither * np.sin(self.dither_step * count)
         return super().pressure(obs)
 
