@@ -155,8 +155,7 @@ def agent_interface(keys: dict | None, groups: list[dict], n_envs: int, seed: in
     groups' env config, and the inputs: ``history``, with ``scale_observations`` the
     scaling :func:`measure_obs_scale` measures, and the observation's names with the
     ``OBSERVATION_KEYS`` of the groups' config that give them. A resumed model keeps the
-    interface it was
-    trained with (``saved``), its scaling included."""
+    interface it was trained with (``saved``), its scaling included."""
     if keys is None:
         return None
     keys = dict(keys)
