@@ -312,7 +312,8 @@ class BrakingBatch:
         dt = config["control_dt"]
         taus = np.array([cfg["observer"].tau_mu for cfg in configs])
         self._lag_gain = np.where(taus > 0, -np.expm1(-dt / np.where(taus > 0, taus, 1.0)), 1.0)
-        if rebuild or self.potential.model != self.sim.model:
+        if rebuild or (self.potential.model, self.potential.lock_slip) != (
+                self.sim.model, config["lock_slip"]):
             self.potential = FrictionPotential(self.sim.model, config["lock_slip"])
         truth = config["observation"] == "truth"
         rows = (control_period.I_SLIP, control_period.I_MU, control_period.I_V) if truth else (

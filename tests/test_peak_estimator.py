@@ -218,3 +218,14 @@ def test_lock_slip_bounds_the_estimate():
     _, rows, _ = _stop(300, controller="full_pressure", friction_model="burckhardt",
                        surface="ice", theta=1.0, v0=20.0, lock_slip=0.3, peak_estimator="rls")
     assert rows[:, 5].max() <= 0.3
+
+
+def test_the_truth_follows_a_reset_s_lock_slip():
+    """Dynamic LuGre at 30 m/s peaks at the bound: lambda_star is the config's lock_slip,
+    also after a reset that changes it."""
+    env = gym.make("QuarterCarBraking-v0", friction_model="lugre_dynamic", theta=1.0, v0=30.0,
+                   peak_estimator="rls")
+    for lock_slip in (0.5, 0.3):
+        env.reset(seed=0, options={"lock_slip": lock_slip})
+        *_, info = env.step(np.array([-0.5], dtype=np.float32))
+        assert info["lambda_star"] == lock_slip
